@@ -1,0 +1,31 @@
+"""What a backend's ``solve`` returns: primal values, multipliers, status and statistics."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class BackendResult:
+    status: str  # one of climbopt.status.STATUSES
+    return_status: str  # the solver's own word
+    acceptable: bool
+    iterations: int
+    solve_seconds: float
+    objective: float
+    x: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    n_variables: int
+    n_constraints: int
+    stats: dict[str, Any] = field(default_factory=dict)
+    evaluate: Callable[[list[Any]], list[np.ndarray]] | None = None
+    message: str = ""
+
+    def values(self, exprs: list[Any]) -> list[np.ndarray]:
+        """Numeric values of backend expressions at the solution."""
+        return self.evaluate(exprs)

@@ -1,0 +1,56 @@
+"""Initial-guess strategies: named and deterministic (the climb has several local optima).
+
+- ``default``: the body rises along a smooth step (3 s^2 - 2 s^3) from the start pose to the
+  final pose over the whole stride, joints held; velocities consistent with that path; torques,
+  slacks and contact forces zero; equal steps h in every phase.
+- ``hold``: the push holds the start pose, the flight moves linearly to the final pose, the
+  landing holds it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from climbopt.multiphase import Discretization
+
+
+def _frac(disc: Discretization, iph: int, frac: float) -> float:
+    segs = [ph.segments for ph in disc.ocp.phases]
+    return (sum(segs[:iph]) + frac * segs[iph]) / sum(segs)
+
+
+def _smooth(disc, iph, frac):
+    ocp = disc.ocp
+    s = _frac(disc, iph, frac)
+    q0, q1 = ocp.qi(ocp.q_start), ocp.qi(ocp.q_end)
+    q = q0 + (q1 - q0) * (3 * s**2 - 2 * s**3)
+    qd = (q1 - q0) * (6 * s - 6 * s**2) / ocp.dt
+    return q, qd
+
+
+def _hold(disc, iph, frac):
+    ocp = disc.ocp
+    q0, q1 = ocp.qi(ocp.q_start), ocp.qi(ocp.q_end)
+    nph = len(ocp.phases)
+    if not ocp.phases[iph].contacts:
+        segs = [ph.segments for ph in ocp.phases]
+        tf = ocp.dt * segs[iph] / sum(segs)
+        return q0 + (q1 - q0) * frac, (q1 - q0) / tf
+    if iph == nph - 1 or iph > 0 and any(not p.contacts for p in ocp.phases[:iph]):
+        return q1, np.zeros_like(q1)
+    return q0, np.zeros_like(q0)
+
+
+STRATEGIES = {"default": _smooth, "hold": _hold}
+
+
+def apply_guess(strategy: str, disc: Discretization, bk) -> None:
+    path = STRATEGIES[strategy]
+    ocp = disc.ocp
+    total = sum(ph.segments for ph in ocp.phases)
+    for var, (kind, iph, frac) in disc.roles:
+        if kind in ("q", "qd"):
+            q, qd = path(disc, iph, frac)
+            bk.set_initial(var, q if kind == "q" else qd)
+        elif kind == "h":
+            bk.set_initial(var, ocp.dt / total)

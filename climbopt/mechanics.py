@@ -1,0 +1,263 @@
+"""Derived dynamics: one symbolic source of truth per morphology.
+
+From a declaration (climbopt.declare) the core derives once, in CasADi SX, with the physical
+parameters p as a symbolic input:
+
+- kinetic and potential energy T(q, qd, p), V(q, p) (eq. A.1-A.2);
+- the mass matrix M(q) = d^2 L / d qd^2 (eq. A.6);
+- f_cg(q, qd) = dL/dq - d/dq (dL/dqd) qd (eq. A.7), so that M qdd = f_cg + u + J^T lam (eq. 6-7);
+- u(qd, tau) = B tau - d qd (eq. 4-5);
+- the contact constraint values c(q), Jacobian J = dc/dq (eq. 8) and Jdot qd (eq. 9).
+
+The NLP building blocks (implicit dynamics with contacts, eq. 6 + 9; plastic impact, eq. 12-14;
+lift-off) are CasADi Functions of these, replayed by every backend through ``apply``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from functools import cached_property
+from typing import Any
+
+import casadi as ca
+
+from climbopt.interfaces import Morphology
+
+_CACHE: dict[tuple, SymbolicModel] = {}
+
+
+def _rot(a):
+    c, s = ca.cos(a), ca.sin(a)
+    return c, s
+
+
+def _apply_frame(origin, angle, local):
+    c, s = _rot(angle)
+    return (origin[0] + c * local[0] - s * local[1], origin[1] + s * local[0] + c * local[1])
+
+
+class SymbolicModel:
+    """The derived model of one morphology class, independent of parameter values."""
+
+    def __init__(self, morph: Morphology):
+        self.morph = morph
+        self.name = morph.name
+        self.param_names: tuple[str, ...] = tuple(morph.params)
+        self.p = ca.SX.sym("p", len(self.param_names))
+        pd = {n: self.p[i] for i, n in enumerate(self.param_names)}
+        decl = morph.declare(pd)
+        self.decl = decl
+        self.coordinates: tuple[str, ...] = tuple(morph.coordinates)
+        n = len(self.coordinates)
+        if n != 3 + len(decl.joints):
+            raise ValueError(f"morphology {morph.name!r}: {n} coordinates but "
+                             f"{len(decl.joints)} joints (expected 3 + joints)")
+        for i, j in enumerate(decl.joints):
+            if self.coordinates[3 + i] != j.name:
+                raise ValueError(f"morphology {morph.name!r}: coordinate {3 + i} is "
+                                 f"{self.coordinates[3 + i]!r} but joint {i} is {j.name!r}")
+        self.n = n
+        q = ca.SX.sym("q", n)
+        qd = ca.SX.sym("qd", n)
+        self.q, self.qd = q, qd
+        # Frames: body name -> (origin, absolute angle)
+        frames: dict[str, tuple[tuple[Any, Any], Any]] = {decl.base.name: ((q[0], q[1]), q[2])}
+        self.bodies = [decl.base]
+        for i, j in enumerate(decl.joints):
+            if j.parent not in frames:
+                raise ValueError(f"joint {j.name!r}: parent body {j.parent!r} is not declared "
+                                 "before it")
+            po, pa = frames[j.parent]
+            frames[j.child.name] = (_apply_frame(po, pa, j.at), pa + q[3 + i])
+            self.bodies.append(j.child)
+        self.frames = frames
+        # Energies (eq. A.1-A.2); g is the parameter "g".
+        g = pd["g"]
+        T = 0
+        V = 0
+        mass = 0
+        for b in self.bodies:
+            o, a = frames[b.name]
+            c = ca.vertcat(*_apply_frame(o, a, b.com))
+            v = ca.jtimes(c, q, qd)
+            w = ca.jtimes(a, q, qd)
+            T += 0.5 * b.mass * ca.dot(v, v) + 0.5 * b.inertia * w**2
+            V += b.mass * g * c[1]
+            mass += b.mass
+        self.T, self.V, self.total_mass = T, V, mass
+        L = T - V
+        dL_dqd = ca.gradient(L, qd)
+        self.M = ca.jacobian(dL_dqd, qd)  # eq. A.6
+        self.f_cg = ca.gradient(L, q) - ca.jacobian(dL_dqd, q) @ qd  # eq. A.7
+        # Actuation (eq. 4-5)
+        self.actuated = tuple(j.name for j in decl.joints if j.actuated)
+        self.act_index = tuple(self.coordinates.index(a) for a in self.actuated)
+        tau = ca.SX.sym("tau", len(self.actuated))
+        self.tau = tau
+        B = ca.SX.zeros(n, len(self.actuated))
+        for k, i in enumerate(self.act_index):
+            B[i, k] = 1
+        d = ca.SX.zeros(n)
+        for i, j in enumerate(decl.joints):
+            d[3 + i] = j.damping
+        self.B = B
+        self.u = B @ tau - d * qd
+        # Points and contacts (eq. 8-9)
+        self.point_names = tuple(decl.points)
+        pts = []
+        for name in self.point_names:
+            pt = decl.points[name]
+            if pt.body not in frames:
+                raise ValueError(f"point {name!r}: unknown body {pt.body!r}")
+            o, a = frames[pt.body]
+            pts.append(ca.vertcat(*_apply_frame(o, a, pt.at)))
+        self.points = ca.horzcat(*pts) if pts else ca.SX.zeros(2, 0)
+        self.contact_names = tuple(c.name for c in decl.contacts)
+        cvals = []
+        for c in decl.contacts:
+            if c.kind in ("x", "y"):
+                if c.target not in decl.points:
+                    raise ValueError(f"contact {c.name!r}: unknown point {c.target!r}")
+                cvals.append(self.points[0 if c.kind == "x" else 1,
+                                         self.point_names.index(c.target)])
+            elif c.kind == "angle":
+                if c.target not in frames:
+                    raise ValueError(f"contact {c.name!r}: unknown body {c.target!r}")
+                cvals.append(frames[c.target][1])
+            else:
+                raise ValueError(f"contact {c.name!r}: kind must be x, y or angle")
+        self.c = ca.vertcat(*cvals)
+        self.J = ca.jacobian(self.c, q)
+        self.Jdqd = ca.jacobian(self.J @ qd, q) @ qd
+        self.contact_kind = {c.name: c.kind for c in decl.contacts}
+        self.groups = {g_: tuple(cs) for g_, cs in decl.groups.items()}
+        for gname, cs in self.groups.items():
+            for cname in cs:
+                if cname not in self.contact_names:
+                    raise ValueError(f"group {gname!r}: unknown contact {cname!r}")
+        self.wall_points = tuple(decl.wall_points)
+        self._fn: dict[Any, ca.Function] = {}
+
+    # -- plain functions -------------------------------------------------------------------
+    @cached_property
+    def functions(self) -> dict[str, ca.Function]:
+        q, qd, p, tau = self.q, self.qd, self.p, self.tau
+        f = {
+            "M": ca.Function("M", [q, p], [self.M]),
+            "f_cg": ca.Function("f_cg", [q, qd, p], [self.f_cg]),
+            "u": ca.Function("u", [qd, tau, p], [self.u]),
+            "points": ca.Function("points", [q, p], [self.points]),
+            "c": ca.Function("c", [q, p], [self.c]),
+            "J": ca.Function("J", [q, p], [self.J]),
+            "Jdqd": ca.Function("Jdqd", [q, qd, p], [self.Jdqd]),
+            "T": ca.Function("T", [q, qd, p], [self.T]),
+            "V": ca.Function("V", [q, p], [self.V]),
+            "mass": ca.Function("mass", [p], [self.total_mass]),
+            "body_mass": ca.Function("body_mass", [p],
+                                     [ca.vertcat(*[b.mass for b in self.bodies])]),
+            "body_inertia": ca.Function("body_inertia", [p],
+                                        [ca.vertcat(*[b.inertia for b in self.bodies])]),
+            "rates": ca.Function("rates", [qd], [self.B.T @ qd]),
+        }
+        return f
+
+    def rows(self, constraints: tuple[str, ...]) -> list[int]:
+        return [self.contact_names.index(c) for c in constraints]
+
+    # -- NLP building blocks (cached per contact set) --------------------------------------
+    def dynamics_residual(self, constraints: tuple[str, ...]) -> ca.Function:
+        """Implicit dynamics on one collocation/integration point, scaled by the step h.
+
+        r = [dq - h qd;  M dqd - h (f_cg + u + J^T lam);  J dqd + h Jdot qd]   (eq. 6, 9)
+        where dq, dqd approximate h * d/dt (q, qd). With no contacts lam is empty (eq. 7).
+        """
+        key = ("dyn", constraints)
+        if key not in self._fn:
+            q, qd, p, tau = self.q, self.qd, self.p, self.tau
+            n, k = self.n, len(constraints)
+            dq, dqd = ca.SX.sym("dq", n), ca.SX.sym("dqd", n)
+            h, lam = ca.SX.sym("h"), ca.SX.sym("lam", k)
+            rhs = self.f_cg + self.u
+            res = [dq - h * qd]
+            if k:
+                Js = self.J[self.rows(constraints), :]
+                res += [self.M @ dqd - h * (rhs + Js.T @ lam),
+                        Js @ dqd + h * self.Jdqd[self.rows(constraints)]]
+            else:
+                res += [self.M @ dqd - h * rhs]
+            self._fn[key] = ca.Function("dyn", [q, qd, dq, dqd, h, tau, lam, p],
+                                        [ca.vertcat(*res)])
+        return self._fn[key]
+
+    def explicit_dynamics(self, constraints: tuple[str, ...]) -> ca.Function:
+        """xdot = [qd; qdd] with qdd, lam from the KKT system of eq. 6 + 9 (eq. 10)."""
+        key = ("xdot", constraints)
+        if key not in self._fn:
+            q, qd, p, tau = self.q, self.qd, self.p, self.tau
+            k = len(constraints)
+            rhs = self.f_cg + self.u
+            if k:
+                Js = self.J[self.rows(constraints), :]
+                K = ca.blockcat([[self.M, -Js.T], [Js, ca.SX.zeros(k, k)]])
+                sol = ca.solve(K, ca.vertcat(rhs, -self.Jdqd[self.rows(constraints)]))
+                qdd, lam = sol[: self.n], sol[self.n:]
+            else:
+                qdd, lam = ca.solve(self.M, rhs), ca.SX.zeros(0)
+            self._fn[key] = ca.Function("xdot", [q, qd, tau, p], [ca.vertcat(qd, qdd), lam])
+        return self._fn[key]
+
+    def impact_residual(self, constraints: tuple[str, ...]) -> ca.Function:
+        """Plastic impact (eq. 12 and 11, corrected): [M (qd+ - qd-) - J^T Lam; J qd+]."""
+        key = ("impact", constraints)
+        if key not in self._fn:
+            q, p = self.q, self.p
+            k = len(constraints)
+            qdm, qdp, Lam = ca.SX.sym("qdm", self.n), ca.SX.sym("qdp", self.n), ca.SX.sym("L", k)
+            Js = self.J[self.rows(constraints), :]
+            r = ca.vertcat(self.M @ (qdp - qdm) - Js.T @ Lam, Js @ qdp)
+            self._fn[key] = ca.Function("impact", [q, qdm, qdp, Lam, p], [r])
+        return self._fn[key]
+
+    def liftoff_residual(self, constraints: tuple[str, ...]) -> ca.Function:
+        """Contact dynamics at one state with explicit qdd, lam unknowns (eq. 6 + 9):
+        [M qdd - f_cg - u - J^T lam;  J qdd + Jdot qd]. Bounding lam to zero imposes lift-off."""
+        key = ("liftoff", constraints)
+        if key not in self._fn:
+            q, qd, p, tau = self.q, self.qd, self.p, self.tau
+            k = len(constraints)
+            qdd, lam = ca.SX.sym("qdd", self.n), ca.SX.sym("lam", k)
+            Js = self.J[self.rows(constraints), :]
+            r = ca.vertcat(self.M @ qdd - self.f_cg - self.u - Js.T @ lam,
+                           Js @ qdd + self.Jdqd[self.rows(constraints)])
+            self._fn[key] = ca.Function("liftoff", [q, qd, tau, qdd, lam, p], [r])
+        return self._fn[key]
+
+    def constraint_values(self, constraints: tuple[str, ...]) -> ca.Function:
+        key = ("cvals", constraints)
+        if key not in self._fn:
+            self._fn[key] = ca.Function("cvals", [self.q, self.p],
+                                        [self.c[self.rows(constraints)]])
+        return self._fn[key]
+
+    def point_x(self, names: tuple[str, ...]) -> ca.Function:
+        key = ("px", names)
+        if key not in self._fn:
+            idx = [self.point_names.index(nm) for nm in names]
+            self._fn[key] = ca.Function("px", [self.q, self.p], [self.points[0, idx].T])
+        return self._fn[key]
+
+
+def declaration_hash(morph: Morphology) -> str:
+    """A hash of what a morphology declares (used to key caches)."""
+    sm = symbolic_model(morph)
+    text = "|".join([morph.name, str(sm.coordinates), str(sm.param_names),
+                     str(sm.M), str(sm.f_cg), str(sm.u), str(sm.c), str(sm.points)])
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def symbolic_model(morph: Morphology) -> SymbolicModel:
+    """The derived model of ``morph``'s class, derived once per process."""
+    key = (type(morph).__module__, type(morph).__qualname__)
+    if key not in _CACHE:
+        _CACHE[key] = SymbolicModel(morph)
+    return _CACHE[key]

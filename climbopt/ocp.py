@@ -1,0 +1,123 @@
+"""The optimal-control problem a spec describes, independent of transcription and backend.
+
+Phases come from the phase sequence; transitions follow from the change of contacts:
+constraints released at the end of a phase lift off (their forces vanish, computed from the end
+state and the last segment's torque, PAPER-NOTES), constraints added at the start of a phase land
+with a plastic impact (eq. 14) at their value in the final pose. Boundary: rest in the start pose;
+rest in the start pose raised by the jump height.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from climbopt.model import Model
+from climbopt.spec import Spec
+from climbopt.units import UnitSystem
+
+
+@dataclass(frozen=True)
+class PhaseOCP:
+    name: str
+    contacts: tuple[str, ...]  # constraint names held during the phase
+    groups: tuple[str, ...]
+    segments: int
+    added: tuple[str, ...]  # constraints that land (impact) at the phase's start
+    released: tuple[str, ...]  # constraints that lift off at the phase's end
+    free_wall_points: tuple[str, ...]  # wall points not in contact: x >= 0
+
+
+@dataclass
+class OCP:
+    spec: Spec
+    model: Model
+    phases: list[PhaseOCP]
+    units: UnitSystem = field(default_factory=UnitSystem)
+
+    def __post_init__(self):
+        m, u = self.model, self.units
+        self.p = m.param_vector(u)
+        self.coord_units = m.coordinate_units()
+        self.rate_units = [f"{c}/s" for c in self.coord_units]
+        self.momentum_units = ["N s" if c == "m" else "N m s" for c in self.coord_units]
+        self.q_scale = np.array([u.factor(c) for c in self.coord_units])
+        self.qd_scale = np.array([u.factor(c) for c in self.rate_units])
+        pose = self.spec.morphology.pose
+        self.q_start = np.asarray(pose if pose is not None else m.default_pose(), float)
+        self.q_end = self.q_start.copy()
+        self.q_end[1] += self.spec.task.jump_height
+        lim = self.spec.limits
+        self.force_min = dict(m.morph.force_min) if lim.force_min is None else dict(lim.force_min)
+        self.force_max = dict(m.morph.force_max) if lim.force_max is None else dict(lim.force_max)
+
+    # unit helpers ------------------------------------------------------------------------------
+    def f(self, unit: str) -> float:
+        return self.units.factor(unit)
+
+    def qi(self, q_si) -> np.ndarray:
+        return np.asarray(q_si, float) / self.q_scale
+
+    def qdi(self, qd_si) -> np.ndarray:
+        return np.asarray(qd_si, float) / self.qd_scale
+
+    def contact_units(self, constraints, what: str) -> list[str]:
+        """Units of a contact row: value ('m'/'rad'), rate, force ('N'/'N m') or impulse."""
+        out = []
+        for c in constraints:
+            ang = self.model.sym.contact_kind[c] == "angle"
+            out.append({"value": "rad" if ang else "m", "rate": "rad/s" if ang else "m/s",
+                        "force": "N m" if ang else "N", "impulse": "N m s" if ang else "N s"}
+                       [what])
+        return out
+
+    @property
+    def dt(self) -> float:
+        """Stride time, internal units."""
+        return self.spec.task.stride_time / self.f("s")
+
+    @property
+    def m0(self) -> float:
+        return self.model.total_mass
+
+    def rest_projector(self) -> np.ndarray:
+        """Null-space basis N (n x n-k) of the last phase's J at the final pose, internal units.
+
+        The end condition N^T (q - q_end) = 0, N^T qd = 0 completes the contact constraints
+        that the landing already holds, without redundant equalities."""
+        last = self.phases[-1]
+        if not last.contacts:
+            return np.eye(self.model.n)
+        J = np.asarray(self.model.sym.functions["J"](self.qi(self.q_end), self.p))
+        J = J[self.model.sym.rows(last.contacts), :]
+        return scipy.linalg.null_space(J)
+
+
+def resolve_contacts(model: Model, groups: tuple[str, ...]) -> tuple[tuple[str, ...], tuple]:
+    names = tuple(model.contact_groups) if "all" in groups else tuple(groups)
+    cons: list[str] = []
+    for g in names:
+        for c in model.contact_groups[g]:
+            if c not in cons:
+                cons.append(c)
+    return tuple(cons), names
+
+
+def build_ocp(spec: Spec, model: Model, phase_defs) -> OCP:
+    segs = spec.segments_per_phase(len(phase_defs))
+    resolved = [resolve_contacts(model, tuple(pd.contacts)) for pd in phase_defs]
+    phases = []
+    for i, pd in enumerate(phase_defs):
+        cons, groups = resolved[i]
+        prev = resolved[i - 1][0] if i > 0 else cons
+        nxt = resolved[i + 1][0] if i + 1 < len(resolved) else cons
+        held_points = {model.sym.decl.contacts[model.contacts.index(c)].target
+                       for c in cons if model.sym.contact_kind[c] == "x"}
+        phases.append(PhaseOCP(
+            name=pd.name, contacts=cons, groups=groups, segments=segs[i],
+            added=tuple(c for c in cons if c not in prev),
+            released=tuple(c for c in cons if c not in nxt),
+            free_wall_points=tuple(w for w in model.wall_points if w not in held_points)))
+    return OCP(spec, model, phases)

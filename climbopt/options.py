@@ -1,0 +1,133 @@
+"""Validate a TOML table against a frozen dataclass schema.
+
+Field metadata understood: ``min`` / ``max`` (bounds), ``strict`` (exclusive min), ``unit`` and
+``doc`` (for messages and docs). Types: bool, int, float, str, Literal, ``X | None``, dict and
+tuple/list of those.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from typing import Any, Literal, Union, get_args, get_origin
+
+from climbopt.errors import SpecError
+
+
+def _describe(tp) -> str:
+    if get_origin(tp) is Literal:
+        return " or ".join(repr(a) for a in get_args(tp))
+    if get_origin(tp) in (Union, types.UnionType):
+        return " or ".join(_describe(a) for a in get_args(tp))
+    if tp is type(None):
+        return "none"
+    return getattr(tp, "__name__", str(tp))
+
+
+def check_value(value: Any, tp, field: str, meta: typing.Mapping | None = None) -> Any:
+    """Return ``value`` converted to ``tp`` or raise a SpecError naming ``field``."""
+    meta = meta or {}
+    origin = get_origin(tp)
+    if tp is Any:
+        return value
+    if origin is Literal:
+        allowed = get_args(tp)
+        if value not in allowed:
+            raise SpecError(field, f"must be one of {', '.join(repr(a) for a in allowed)}; "
+                            f"got {value!r}")
+        return value
+    if origin in (Union, types.UnionType):
+        args = get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return check_value(value, a, field, meta)
+            except SpecError as e:
+                errors.append(e.message)
+        raise SpecError(field, f"must be {_describe(tp)}; got {value!r}")
+    if origin in (dict, typing.Mapping) or tp is dict:
+        if not isinstance(value, dict):
+            raise SpecError(field, f"must be a table; got {value!r}")
+        kt, vt = (get_args(tp) or (str, Any))
+        return {str(k): check_value(v, vt, f"{field}.{k}", meta) for k, v in value.items()}
+    if origin in (tuple, list) or tp in (tuple, list):
+        if not isinstance(value, (list, tuple)):
+            raise SpecError(field, f"must be a list; got {value!r}")
+        args = get_args(tp)
+        et = args[0] if args else Any
+        return tuple(check_value(v, et, f"{field}[{i}]", meta) for i, v in enumerate(value))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise SpecError(field, f"must be true or false; got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise SpecError(field, f"must be a string; got {value!r}")
+        return value
+    if tp in (int, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SpecError(field, f"must be {'an integer' if tp is int else 'a number'}"
+                            f"{' (' + meta['unit'] + ')' if 'unit' in meta else ''}; "
+                            f"got {value!r}")
+        if tp is int and not float(value).is_integer():
+            raise SpecError(field, f"must be an integer; got {value!r}")
+        if not math.isfinite(value):
+            raise SpecError(field, f"must be finite; got {value!r}")
+        value = tp(value)
+        lo, hi = meta.get("min"), meta.get("max")
+        unit = f" {meta['unit']}" if "unit" in meta else ""
+        if lo is not None:
+            if meta.get("strict", False) and not value > lo:
+                raise SpecError(field, f"must be > {lo:g}{unit}; got {value!r}")
+            if not meta.get("strict", False) and not value >= lo:
+                raise SpecError(field, f"must be >= {lo:g}{unit}; got {value!r}")
+        if hi is not None and not value <= hi:
+            raise SpecError(field, f"must be <= {hi:g}{unit}; got {value!r}")
+        return value
+    raise TypeError(f"unsupported option type {tp!r} for {field}")
+
+
+def build(cls: type, table: typing.Mapping[str, Any], field: str) -> Any:
+    """Instantiate dataclass ``cls`` from ``table``; unknown keys list the allowed ones."""
+    if not dataclasses.is_dataclass(cls):
+        raise TypeError(f"{cls!r} is not a dataclass")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    kwargs = {}
+    for key, value in table.items():
+        if key not in fields:
+            allowed = ", ".join(sorted(fields)) or "(none)"
+            raise SpecError(f"{field}.{key}", f"unknown key; allowed here: {allowed}")
+        kwargs[key] = check_value(value, hints[key], f"{field}.{key}", fields[key].metadata)
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise SpecError(field, str(exc)) from None
+
+
+def num(default: float, unit: str, doc: str = "", min: float | None = None,
+        strict: bool = False, max: float | None = None):
+    """A numeric dataclass field with documented unit and bounds."""
+    meta = {"unit": unit, "doc": doc, "strict": strict}
+    if min is not None:
+        meta["min"] = min
+    if max is not None:
+        meta["max"] = max
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def as_dict(obj: Any) -> Any:
+    """Plain data (dict/list/scalars) of a dataclass tree, for JSON and MLflow."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: as_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {k: as_dict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [as_dict(v) for v in obj]
+    return obj

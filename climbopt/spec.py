@@ -1,0 +1,289 @@
+"""The run spec: TOML in, validated frozen dataclasses out (all SI).
+
+Sections (CONVENTIONS.md): [experiment], [morphology], [task], [limits], [phases], [objective],
+[transcription], [backend], [initial_guess], [sweep]. A missing section takes its defaults, which
+together are the paper's nominal climb. Plugin sections hold ``name`` plus the options the plugin
+declares (its ``Options`` dataclass).
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from climbopt import options as opt
+from climbopt.errors import SpecError
+
+SECTIONS = ("experiment", "morphology", "task", "limits", "phases", "objective",
+            "transcription", "backend", "initial_guess", "sweep")
+MAX_SEGMENTS = 400  # per phase; more is almost certainly a typo (and would not fit in memory)
+
+
+@dataclass(frozen=True)
+class ExperimentSpec:
+    name: str = "climbopt"
+
+
+@dataclass(frozen=True)
+class MorphologySpec:
+    name: str = "tail"
+    params: dict[str, float] = field(default_factory=dict)
+    pose: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    jump_height: float = opt.num(0.066, "m", "dy, the height gained per stride", min=0.0,
+                                 strict=True)
+    stride_time: float = opt.num(0.1375, "s", "dt, the stride duration", min=0.0, strict=True)
+
+
+@dataclass(frozen=True)
+class LimitsSpec:
+    torque_max: float = opt.num(0.23, "N m", "|tau_i| bound", min=0.0, strict=True)
+    power_max: float = opt.num(0.5, "W", "mechanical power bound", min=0.0, strict=True)
+    power_limit: Literal["per_actuator", "shared"] = "per_actuator"
+    force_min: dict[str, float] | None = None  # None: the morphology's defaults
+    force_max: dict[str, float] | None = None
+
+
+@dataclass(frozen=True)
+class PhasesSpec:
+    name: str = "stance-flight-stance"
+    segments: int | tuple[int, ...] = 10
+    options: Any = None
+
+
+@dataclass(frozen=True)
+class PluginSection:
+    name: str
+    options: Any = None
+
+
+@dataclass(frozen=True)
+class InitialGuessSpec:
+    strategy: str = "default"
+    from_run: str | None = None  # TOML key: from
+
+
+@dataclass(frozen=True)
+class Spec:
+    experiment: ExperimentSpec = ExperimentSpec()
+    morphology: MorphologySpec = MorphologySpec()
+    task: TaskSpec = TaskSpec()
+    limits: LimitsSpec = LimitsSpec()
+    phases: PhasesSpec = PhasesSpec()
+    objective: PluginSection = PluginSection("cot")
+    transcription: PluginSection = PluginSection("collocation")
+    backend: PluginSection = PluginSection("casadi")
+    initial_guess: InitialGuessSpec = InitialGuessSpec()
+    sweep: dict[str, Any] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved spec as plain data (what summary.json and MLflow record)."""
+        d = opt.as_dict(self)
+        for sec in ("objective", "transcription", "backend"):
+            d[sec] = {"name": d[sec]["name"], **(d[sec]["options"] or {})}
+        ph = d["phases"]
+        d["phases"] = {"name": ph["name"], "segments": ph["segments"], **(ph["options"] or {})}
+        ig = d.pop("initial_guess")
+        d["initial_guess"] = {"strategy": ig["strategy"]}
+        if ig["from_run"] is not None:
+            d["initial_guess"]["from"] = ig["from_run"]
+        if d["sweep"] is None:
+            del d["sweep"]
+        return d
+
+    def hash(self) -> str:
+        """A hash of the resolved spec, without the experiment name or sweep (resume key)."""
+        d = self.to_dict()
+        d.pop("experiment", None)
+        d.pop("sweep", None)
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+    def segments_per_phase(self, n_phases: int) -> tuple[int, ...]:
+        s = self.phases.segments
+        return (s,) * n_phases if isinstance(s, int) else tuple(s)
+
+
+# -- loading -----------------------------------------------------------------------------------
+def parse_value(text: str) -> Any:
+    """A --set value: a TOML literal (number, string, list, table, bool), else a plain string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict[str, Any], overrides) -> dict[str, Any]:
+    """Apply ``section.key=value`` overrides (nested keys allowed) to raw spec data."""
+    data = copy.deepcopy(data)
+    for item in overrides or ():
+        if "=" not in item:
+            raise SpecError("--set", f"expected section.key=value, got {item!r}")
+        path, text = item.split("=", 1)
+        keys = [k.strip() for k in path.strip().split(".")]
+        if len(keys) < 2 or not all(keys):
+            raise SpecError("--set", f"expected section.key=value, got {item!r}")
+        if keys[0] not in SECTIONS:
+            raise SpecError(f"--set {path}", f"unknown section {keys[0]!r}; sections: "
+                            f"{', '.join(SECTIONS)}")
+        node = data
+        for k in keys[:-1]:
+            nxt = node.setdefault(k, {})
+            if not isinstance(nxt, dict):
+                raise SpecError(f"--set {path}", f"{k!r} is not a table")
+            node = nxt
+        node[keys[-1]] = parse_value(text.strip())
+    return data
+
+
+def read_toml(path) -> dict[str, Any]:
+    p = Path(path)
+    if not p.is_file():
+        raise SpecError("spec", f"no spec file at {str(p)!r}")
+    try:
+        return tomllib.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SpecError("spec", f"malformed TOML in {str(p)!r}: {exc}") from None
+
+
+def load_spec(path, overrides=()) -> Spec:
+    """Read, override and validate a spec file."""
+    return validate(apply_overrides(read_toml(path), overrides), base_dir=Path(path).parent)
+
+
+def _table(data: dict, key: str) -> dict:
+    v = data.get(key, {})
+    if not isinstance(v, dict):
+        raise SpecError(key, f"must be a table ([{key}]); got {v!r}")
+    return dict(v)
+
+
+def _plugin_section(data: dict, key: str, kind: str, default: str):
+    t = _table(data, key)
+    cls = _lookup(kind, t.pop("name", default), f"{key}.name")
+    name = cls.name
+    options = opt.build(cls.Options, t, key)
+    return name, cls, options
+
+
+def _lookup(kind: str, name: Any, field: str) -> type:
+    from climbopt.registry import registry
+
+    if not isinstance(name, str):
+        raise SpecError(field, f"must be a string; got {name!r}")
+    try:
+        return registry().get(kind, name)
+    except SpecError as exc:
+        raise SpecError(field, exc.message) from None
+
+
+def validate(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
+    """Validate raw spec data into a Spec; every error names its field."""
+    from climbopt.guess import STRATEGIES
+    from climbopt.model import Model
+    from climbopt.registry import registry
+
+    if not isinstance(data, dict):
+        raise SpecError("spec", "must be a TOML document of tables")
+    for key in data:
+        if key not in SECTIONS:
+            raise SpecError(key, f"unknown section; sections: {', '.join(SECTIONS)}")
+    exp = opt.build(ExperimentSpec, _table(data, "experiment"), "experiment")
+    task = opt.build(TaskSpec, _table(data, "task"), "task")
+    lim_t = _table(data, "limits")
+    if lim_t.get("power_limit") == "total":  # the issue text's name for "shared"
+        lim_t["power_limit"] = "shared"
+    limits = opt.build(LimitsSpec, lim_t, "limits")
+
+    mt = _table(data, "morphology")
+    morph_spec = opt.build(MorphologySpec, mt, "morphology")
+    mcls = _lookup("morphology", morph_spec.name, "morphology.name")
+    try:
+        model = Model(mcls(), morph_spec.params)
+    except ValueError as exc:
+        if isinstance(exc, SpecError):
+            raise
+        raise SpecError("morphology", str(exc)) from None
+    if morph_spec.pose is not None and len(morph_spec.pose) != model.n:
+        raise SpecError("morphology.pose", f"must list {model.n} numbers (q = "
+                        f"{', '.join(model.coordinates)}); got {len(morph_spec.pose)}")
+    for tname in ("force_min", "force_max"):
+        tab = getattr(limits, tname)
+        for cname in (tab or {}):
+            if cname not in model.contacts:
+                raise SpecError(f"limits.{tname}.{cname}", f"morphology {model.name!r} has no "
+                                f"contact constraint {cname!r}; it has: "
+                                f"{', '.join(model.contacts)}")
+
+    pt = _table(data, "phases")
+    ph_name = pt.pop("name", "stance-flight-stance")
+    segments = pt.pop("segments", 10)
+    pcls = _lookup("phases", ph_name, "phases.name")
+    ph_opts = opt.build(pcls.Options, pt, "phases")
+    phase_defs = pcls(ph_opts).phases()
+    segments = opt.check_value(segments, int | tuple[int, ...], "phases.segments")
+    seg_list = (segments,) * len(phase_defs) if isinstance(segments, int) else segments
+    if len(seg_list) != len(phase_defs):
+        raise SpecError("phases.segments", f"needs one count per phase ({len(phase_defs)}: "
+                        f"{', '.join(p.name for p in phase_defs)}); got {len(seg_list)}")
+    for i, s in enumerate(seg_list):
+        if not 1 <= s <= MAX_SEGMENTS:
+            raise SpecError("phases.segments", f"each count must be 1..{MAX_SEGMENTS}; "
+                            f"got {s} for phase {phase_defs[i].name!r}")
+    for pd in phase_defs:
+        for g in pd.contacts:
+            if g != "all" and g not in model.contact_groups:
+                raise SpecError("phases.name", f"phase {pd.name!r} of {ph_name!r} holds contact "
+                                f"group {g!r}, which morphology {model.name!r} lacks (groups: "
+                                f"{', '.join(model.contact_groups)})")
+    phases = PhasesSpec(ph_name, segments, ph_opts)
+
+    o_name, _, o_opts = _plugin_section(data, "objective", "objective", "cot")
+    t_name, tcls, t_opts = _plugin_section(data, "transcription", "transcription", "collocation")
+    b_name, _, b_opts = _plugin_section(data, "backend", "backend", "casadi")
+    if tcls.backends is not None and b_name not in tcls.backends:
+        pairs = ", ".join(f"{t_name} x {b}" for b in tcls.backends)
+        raise SpecError("backend.name", f"transcription {t_name!r} does not run on backend "
+                        f"{b_name!r}; supported pairs: {pairs}")
+
+    it = _table(data, "initial_guess")
+    frm = it.pop("from", None)
+    ig = opt.build(InitialGuessSpec, it, "initial_guess")
+    if ig.strategy not in STRATEGIES:
+        raise SpecError("initial_guess.strategy", f"unknown strategy {ig.strategy!r}; known: "
+                        f"{', '.join(STRATEGIES)}")
+    if frm is not None:
+        if not isinstance(frm, str):
+            raise SpecError("initial_guess.from", f"must be a run folder path; got {frm!r}")
+        fp = Path(frm)
+        if not fp.is_absolute() and base_dir is not None and not fp.exists():
+            fp = base_dir / fp
+        if not (fp / "solution.npz").is_file():
+            raise SpecError("initial_guess.from", f"no solution.npz in {str(fp)!r}")
+        ig = replace(ig, from_run=str(fp))
+
+    sweep = data.get("sweep")
+    if sweep is not None and not isinstance(sweep, dict):
+        raise SpecError("sweep", f"must be a table; got {sweep!r}")
+    _check_finite(data)
+    return Spec(exp, morph_spec, task, limits, phases, PluginSection(o_name, o_opts),
+                PluginSection(t_name, t_opts), PluginSection(b_name, b_opts), ig, sweep)
+
+
+def _check_finite(node, path=""):
+    if isinstance(node, float) and not math.isfinite(node):
+        raise SpecError(path or "spec", f"must be finite; got {node!r}")
+    if isinstance(node, dict):
+        for k, v in node.items():
+            _check_finite(v, f"{path}.{k}" if path else k)
+    if isinstance(node, list):
+        for i, v in enumerate(node):
+            _check_finite(v, f"{path}[{i}]")

@@ -1,0 +1,165 @@
+"""Backend ``casadi``: the NLP as CasADi SX (model functions expanded in place), solved with
+IPOPT through ``nlpsol``.
+
+Options: ``solver`` ("ipopt") and ``options``, a table passed to IPOPT (``max_iter = 2000``,
+``tol``, ...; keys without a dot go to IPOPT, keys with one, e.g. ``"ipopt.tol"`` or
+``"print_time"``, go to nlpsol as they are).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+
+from climbopt import hookimpl
+from climbopt.backend_result import BackendResult
+from climbopt.interfaces import Backend
+from climbopt.status import from_ipopt
+
+DEFAULT_IPOPT = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_level": 5}
+
+
+@dataclass(frozen=True)
+class CasadiOptions:
+    solver: Literal["ipopt"] = "ipopt"
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+def _vec(v, n):
+    return np.broadcast_to(np.asarray(v, float).ravel() if np.ndim(v) else float(v), (n,)).copy()
+
+
+def _np(v) -> np.ndarray:
+    return v.full().ravel() if hasattr(v, "full") else np.asarray(v, float).ravel()
+
+
+class CasadiBackend(Backend):
+    name = "casadi"
+    Options = CasadiOptions
+
+    def __init__(self, options=None):
+        super().__init__(options)
+        self._x, self._lbx, self._ubx, self._x0 = [], [], [], []
+        self._offset: dict[int, tuple[int, int]] = {}
+        self._keep: list[Any] = []
+        self._nx = 0
+        self._p, self._pval = [], []
+        self._g, self._lbg, self._ubg, self._gtags = [], [], [], []
+        self._ng = 0
+        self._f = ca.SX(0)
+
+    # -- verbs ------------------------------------------------------------------------------------
+    def parameter(self, name, value):
+        value = np.atleast_1d(np.asarray(value, float))
+        s = ca.SX.sym(name, value.size)
+        self._p.append(s)
+        self._pval.append(value)
+        return s
+
+    def variable(self, name, shape, lb=-np.inf, ub=np.inf, init=0.0, tag=""):
+        n = int(shape)
+        s = ca.SX.sym(name, n)
+        self._x.append(s)
+        self._lbx.append(_vec(lb, n))
+        self._ubx.append(_vec(ub, n))
+        self._x0.append(_vec(init, n))
+        self._offset[id(s)] = (len(self._x) - 1, self._nx)
+        self._keep.append(s)
+        self._nx += n
+        return s
+
+    def constraint(self, expr, lb=0.0, ub=0.0, tag=""):
+        e = ca.SX(expr) if not isinstance(expr, ca.SX) else expr
+        e = ca.vec(e)
+        n = e.numel()
+        self._g.append(e)
+        self._lbg.append(_vec(lb, n))
+        self._ubg.append(_vec(ub, n))
+        self._gtags.append((tag, self._ng, n))
+        self._ng += n
+
+    def minimize(self, expr):
+        self._f = expr
+
+    def apply(self, fn, *args):
+        out = fn.call([ca.SX(a) if isinstance(a, np.ndarray) else a for a in args])
+        return out[0] if len(out) == 1 else tuple(out)
+
+    def set_initial(self, var, value):
+        blk, _ = self._offset[id(var)]
+        self._x0[blk] = _vec(value, self._x0[blk].size)
+
+    # -- solve ------------------------------------------------------------------------------------
+    def _ipopt_options(self, options):
+        user = {**DEFAULT_IPOPT, **dict(self.options.options), **dict(options or {})}
+        log = user.pop("output_file", None)
+        opts: dict[str, Any] = {"print_time": False}
+        for k, v in user.items():
+            opts[k if "." in k else f"ipopt.{k}"] = v
+        opts.setdefault("ipopt.sb", "yes")
+        if log is not None:
+            opts["ipopt.output_file"] = str(log)
+            opts.setdefault("ipopt.file_print_level", opts.get("ipopt.print_level", 5))
+            opts["ipopt.print_level"] = 0
+        return opts
+
+    def solve(self, options=None, warm_start=None):
+        x = ca.vertcat(*self._x)
+        p = ca.vertcat(*self._p)
+        g = ca.vertcat(*self._g)
+        pval = np.concatenate(self._pval) if self._pval else np.zeros(0)
+        nlp = {"x": x, "p": p, "f": self._f, "g": g}
+        opts = self._ipopt_options(options)
+        x0 = np.concatenate(self._x0)
+        args = dict(x0=x0, p=pval, lbx=np.concatenate(self._lbx), ubx=np.concatenate(self._ubx),
+                    lbg=np.concatenate(self._lbg), ubg=np.concatenate(self._ubg))
+        if warm_start is not None:
+            if np.size(warm_start.get("x", [])) == x.numel():
+                args["x0"] = np.asarray(warm_start["x"], float)
+            if (np.size(warm_start.get("lam_g", [])) == g.numel()
+                    and np.size(warm_start.get("lam_x", [])) == x.numel()):
+                args["lam_g0"] = np.asarray(warm_start["lam_g"], float)
+                args["lam_x0"] = np.asarray(warm_start["lam_x"], float)
+                opts.setdefault("ipopt.warm_start_init_point", "yes")
+                opts.setdefault("ipopt.mu_init", 1e-6)
+                opts.setdefault("ipopt.warm_start_bound_push", 1e-9)
+                opts.setdefault("ipopt.warm_start_mult_bound_push", 1e-9)
+        solver = ca.nlpsol("climbopt", "ipopt", nlp, opts)
+        t0 = time.perf_counter()
+        message = ""
+        try:
+            sol = solver(**args)
+            stats = solver.stats()
+            rs = stats.get("return_status", "unknown")
+            status, acceptable = from_ipopt(rs)
+        except RuntimeError as exc:  # IPOPT raised (e.g. NaN in evaluation)
+            stats, rs, status, acceptable = {}, "exception", "failed", False
+            message = str(exc)
+            sol = {"x": args["x0"], "lam_x": np.zeros(x.numel()), "lam_g": np.zeros(g.numel()),
+                   "f": np.nan}
+        seconds = time.perf_counter() - t0
+        xs = _np(sol["x"])
+
+        def evaluate(exprs):
+            ex = [ca.SX(e) if not isinstance(e, ca.SX) else e for e in exprs]
+            fn = ca.Function("ev", [x, p], ex)
+            out = fn(xs, pval)
+            return [_np(v) for v in out] if len(ex) > 1 else [_np(out)]
+
+        return BackendResult(
+            status=status, return_status=rs, acceptable=acceptable,
+            iterations=int(stats.get("iter_count", 0)), solve_seconds=seconds,
+            objective=float(sol["f"]),
+            x=xs, lam_x=_np(sol["lam_x"]), lam_g=_np(sol["lam_g"]),
+            n_variables=int(x.numel()), n_constraints=int(g.numel()),
+            stats={k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))},
+            evaluate=evaluate, message=message)
+
+
+@hookimpl
+def climbopt_backends():
+    return [CasadiBackend]

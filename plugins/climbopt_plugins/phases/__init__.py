@@ -1,0 +1,1 @@
+"""Built-in climbopt plugins, registered through the `climbopt` entry-point group."""
