@@ -54,3 +54,33 @@ def apply_guess(strategy: str, disc: Discretization, bk) -> None:
             bk.set_initial(var, q if kind == "q" else qd)
         elif kind == "h":
             bk.set_initial(var, ocp.dt / total)
+
+
+def warm_start_from(sol, problem) -> dict | None:
+    """A warm start from a saved solution: the NLP vectors, multipliers included, where the
+    NLPs match in size; otherwise the saved nodes interpolated onto this mesh (per phase, by the
+    fraction of the phase's duration) as the initial guess."""
+    a = sol.arrays
+    bk = problem.backend
+    if "nlp_x" in a and a["nlp_x"].size == getattr(bk, "_nx", -1):
+        return {"x": a["nlp_x"], "lam_x": a.get("nlp_lam_x"), "lam_g": a.get("nlp_lam_g")}
+    disc, ocp = problem.disc, problem.ocp
+    t, q, qd, ph = a["t"], a["q"], a["qd"], a["phase"]
+    tau, seg_ph = a["tau"], a["seg_phase"]
+    for var, (kind, iph, frac) in disc.roles:
+        idx = np.where(ph == iph)[0]
+        if idx.size == 0:
+            continue
+        tt = (t[idx] - t[idx[0]]) / max(t[idx[-1]] - t[idx[0]], 1e-300)
+        if kind in ("q", "qd"):
+            src = q if kind == "q" else qd
+            val = np.array([np.interp(frac, tt, src[idx, i]) for i in range(src.shape[1])])
+            bk.set_initial(var, ocp.qi(val) if kind == "q" else ocp.qdi(val))
+        elif kind == "tau":
+            segs = np.where(seg_ph == iph)[0]
+            k = segs[min(int(frac * len(segs)), len(segs) - 1)]
+            bk.set_initial(var, tau[k] / ocp.f("N m"))
+        elif kind == "h":
+            dur = t[idx[-1]] - t[idx[0]]
+            bk.set_initial(var, dur / ocp.phases[iph].segments / ocp.f("s"))
+    return None

@@ -145,8 +145,19 @@ class Model:
         Lam = -np.linalg.solve(J @ MiJt, J @ np.asarray(qd_minus, float))
         return np.asarray(qd_minus, float) + MiJt @ Lam
 
+    def ellipses(self) -> list[tuple[str, float, float]]:
+        """Drawable ellipses (body, semi-axis across, semi-axis along), numeric (m)."""
+        import casadi as ca
+
+        out = []
+        for body, a, b in self.sym.decl.ellipses:
+            f = ca.Function("e", [self.sym.p], [ca.SX(a), ca.SX(b)])
+            ea, eb = f(self._p)
+            out.append((body, float(ea), float(eb)))
+        return out
+
     def kinetic_energy(self, q, qd) -> float:
-        return float(self._f("T", q, qd))
+        return float(self._f("T", q, qd).item())
 
     def potential_energy(self, q) -> float:
-        return float(self._f("V", q))
+        return float(self._f("V", q).item())

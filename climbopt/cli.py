@@ -1,0 +1,132 @@
+"""The ``climbopt`` command line.
+
+Exit codes (CONVENTIONS.md): 0 optimal; 2 bad spec or command line (nothing solved, nothing
+written); 3 any other status (the run folder and the MLflow run are still written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from climbopt.errors import SpecError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse exits 2 on bad command lines, as we want
+        self.print_usage(sys.stderr)
+        print(f"climbopt: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _spec_args(p):
+    p.add_argument("spec", help="run spec (TOML)")
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="SECTION.KEY=VALUE", help="override a spec field (repeatable)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="climbopt", description=__doc__.splitlines()[0])
+    from climbopt import __version__
+
+    ap.add_argument("--version", action="version", version=f"climbopt {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="solve one spec, verify, save and track it")
+    _spec_args(r)
+    r.add_argument("--out", type=Path, default=None, help="run folder (default runs/out/...)")
+    r.add_argument("--no-track", action="store_true", help="do not log to MLflow")
+    r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    sub.add_parser("plugins", help="list the registered plugins")
+    v = sub.add_parser("validate", help="validate a spec and print it resolved")
+    _spec_args(v)
+    try:
+        from climbopt.birds.cli import add_parser as _birds
+    except ImportError:
+        _birds = None
+    if _birds is not None:
+        _birds(sub)
+    return ap
+
+
+def _print_summary(s: dict, folder: Path) -> None:
+    def g(k, fmt="{:.4g}"):
+        v = s.get(k)
+        return fmt.format(v) if isinstance(v, (int, float)) else str(v)
+
+    print(f"status        {s.get('status')}  ({s.get('return_status', '')})")
+    print(f"CoT           {g('cot')}   (objective {g('objective')})")
+    wf = s.get("work_fraction", {})
+    print("work shares   " + "  ".join(f"{k} {v:.2f}" for k, v in wf.items()))
+    print(f"flight        {g('flight_fraction', '{:.0%}')} of the stride; lift-off dx "
+          f"{s.get('liftoff_dx', float('nan')) * 1e3:.2f} mm")
+    print(f"peak torque   {g('peak_torque')} N m; peak power {g('peak_power')} W (NLP), "
+          f"{g('peak_power_resim')} W (re-simulated)")
+    print(f"solve         {s.get('iterations')} iterations, {g('solve_seconds', '{:.2f}')} s "
+          f"(build {g('build_seconds', '{:.2f}')} s); {s.get('n_variables')} variables, "
+          f"{s.get('n_constraints')} constraints; max violation {g('max_violation', '{:.1e}')}")
+    print(f"re-simulation body {g('resim_error_m', '{:.2e}')} m, angle "
+          f"{g('resim_error_rad', '{:.2e}')} rad, joint rates {g('resim_error_rate', '{:.3g}')}"
+          f" rad/s; impact {g('impact_error', '{:.1e}')}")
+    print(f"saved         {folder}")
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        if args.command == "plugins":
+            return _plugins()
+        if args.command == "validate":
+            import json
+
+            from climbopt.spec import load_spec
+
+            print(json.dumps(load_spec(args.spec, args.overrides).to_dict(), indent=2))
+            return 0
+        if args.command == "run":
+            return _run(args)
+        if args.command == "birds":
+            from climbopt.birds.cli import main_birds
+
+            return main_birds(args)
+    except SpecError as exc:
+        print(f"climbopt: invalid input: {exc}", file=sys.stderr)
+        return 2
+    ap.error(f"unknown command {args.command!r}")
+    return 2
+
+
+def _plugins() -> int:
+    from climbopt.registry import registry
+
+    reg = registry()
+    print(f"{'kind':<14}{'name':<26}{'package':<26}version")
+    for kind, table in reg.plugins.items():
+        for name, info in sorted(table.items()):
+            print(f"{kind:<14}{name:<26}{info.package:<26}{info.version}")
+    for p in reg.problems:
+        print(f"warning: {p}", file=sys.stderr)
+    return 0
+
+
+def _run(args) -> int:
+    from climbopt.runner import check_out, run
+    from climbopt.spec import load_spec
+    from climbopt.status import exit_code
+
+    spec = load_spec(args.spec, args.overrides)
+    if args.out is not None:
+        check_out(args.out)
+    try:
+        sol, folder = run(spec, out=args.out, track=not args.no_track,
+                          figures=not args.no_figures)
+    except KeyboardInterrupt:
+        print("climbopt: interrupted; the run is recorded as killed", file=sys.stderr)
+        return 3
+    _print_summary(sol.summary, folder)
+    return exit_code(sol.summary.get("status", "failed"))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,95 @@
+"""Verification of a solution by re-simulation (scipy.integrate.solve_ivp).
+
+Each phase is integrated from the NLP's own state at that phase's first node, with the optimal
+piecewise-constant torques, under that phase's contact dynamics (eq. 6 + 9 solved for qdd and lam
+at every step, i.e. eq. 10; eq. 7 in flight). The deviation from the NLP's nodes is reported per
+phase: body position (m, the base's x, y), body angle (rad, phi) and joint rates (rad/s, the
+stiffness PAPER-NOTES measured). The peak |tau_i qd_i| of the re-simulated motion is reported
+beside the power bound, which the NLP imposes only at its interior points. The NLP's pre-impact
+state mapped through eq. 14 is compared with its post-impact state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from climbopt.model import Model
+from climbopt.solution import Solution
+
+
+def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 20,
+               rtol: float = 1e-10, atol: float = 1e-12) -> dict:
+    """Figures of the re-simulation (SI); adds nothing to ``sol`` itself."""
+    n = model.n
+    act = list(model.sym.act_index)
+    ang = [i for i, u in enumerate(model.coordinate_units()) if u == "rad" and i >= 3]
+    t, q, qd, ph = sol.arrays["t"], sol.arrays["q"], sol.arrays["qd"], sol.arrays["phase"]
+    tau, t_seg, seg_ph = sol.arrays["tau"], sol.arrays["t_seg"], sol.arrays["seg_phase"]
+    by_phase = []
+    peak_power = 0.0
+    traj_t, traj_x = [], []
+    for iph, phase in enumerate(phases):
+        nodes = np.where(ph == iph)[0]
+        segs = np.where(seg_ph == iph)[0]
+        cons = tuple(phase.contacts)
+        x = np.concatenate([q[nodes[0]], qd[nodes[0]]])
+        err_m = err_rad = err_rate = 0.0
+        ok = True
+        for j, k in enumerate(segs):
+            t0, t1 = t[nodes[j]], t[nodes[j + 1]]
+            u = tau[k]
+
+            def rhs(_t, y, u=u):
+                qdd, _ = model.forward_dynamics(y[:n], y[n:], u, cons)
+                return np.concatenate([y[n:], qdd])
+
+            if t1 <= t0:
+                continue
+            r = solve_ivp(rhs, (t0, t1), x, method="Radau", rtol=rtol, atol=atol,
+                          dense_output=True)
+            if not r.success or not np.all(np.isfinite(r.y)):
+                ok = False
+                break
+            ts = np.linspace(t0, t1, samples_per_segment)
+            ys = r.sol(ts)
+            pw = np.abs(u[None, :] * ys[n:][act].T)
+            peak_power = max(peak_power, float(pw.max()))
+            traj_t.append(ts)
+            traj_x.append(ys.T)
+            x = r.y[:, -1]
+            ref_q, ref_qd = q[nodes[j + 1]], qd[nodes[j + 1]]
+            err_m = max(err_m, float(np.hypot(*(x[:2] - ref_q[:2]))))
+            err_rad = max(err_rad, float(abs(x[2] - ref_q[2])))
+            if ang:
+                err_rate = max(err_rate, float(np.abs(x[n:][ang] - ref_qd[ang]).max()))
+        if not ok:
+            err_m = err_rad = err_rate = float("inf")
+        by_phase.append({"phase": phase.name, "resim_error_m": err_m, "resim_error_rad": err_rad,
+                         "resim_error_rate": err_rate, "success": ok})
+    out = {
+        "resim_error_m": max(p["resim_error_m"] for p in by_phase),
+        "resim_error_rad": max(p["resim_error_rad"] for p in by_phase),
+        "resim_error_rate": max(p["resim_error_rate"] for p in by_phase),
+        "resim_by_phase": by_phase,
+        "peak_power_resim": peak_power,
+        "impact_error": impact_error(model, sol, phases),
+    }
+    out["trajectory"] = (np.concatenate(traj_t) if traj_t else np.zeros(0),
+                         np.concatenate(traj_x) if traj_x else np.zeros((0, 2 * n)))
+    return out
+
+
+def impact_error(model: Model, sol: Solution, phases) -> float:
+    """max |impact(q, qd-) - qd+| (SI, mixed m/s and rad/s) over the impacts of the stride."""
+    ph, qd, q = sol.arrays["phase"], sol.arrays["qd"], sol.arrays["q"]
+    worst = 0.0
+    for iph in range(1, len(phases)):
+        added = [c for c in phases[iph].contacts if c not in phases[iph - 1].contacts]
+        if not added:
+            continue
+        pre = np.where(ph == iph - 1)[0][-1]
+        post = np.where(ph == iph)[0][0]
+        qd_plus = model.impact(q[pre], qd[pre], tuple(phases[iph].contacts))
+        worst = max(worst, float(np.abs(qd_plus - qd[post]).max()))
+    return worst
