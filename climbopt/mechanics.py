@@ -232,6 +232,30 @@ class SymbolicModel:
             self._fn[key] = ca.Function("liftoff", [q, qd, tau, qdd, lam, p], [r])
         return self._fn[key]
 
+    def projection_residual(self, constraints: tuple[str, ...]) -> ca.Function:
+        """Node continuity in a stance phase, projected onto the contact manifold.
+
+        The transcribed dynamics hold the contacts at the acceleration level (eq. 9), so a
+        segment's end state drifts off c(q) = const by the discretisation error. The next node is
+        the segment's end state moved along J^T (multipliers mu, nu, one per constraint) so that
+        the contacts hold at the position and velocity level at every node:
+        [q+ - q_end - J(q+)^T mu;  qd+ - qd_end - J(q+)^T nu;  c(q+) - c(q0);  J(q+) qd+].
+        mu and nu vanish as the mesh is refined (they are the drift, not a force).
+        """
+        key = ("proj", constraints)
+        if key not in self._fn:
+            n, k = self.n, len(constraints)
+            rows = self.rows(constraints)
+            q, qd, p = self.q, self.qd, self.p
+            qe, qde, q0 = (ca.SX.sym(s, n) for s in ("q_end", "qd_end", "q0"))
+            mu, nu = ca.SX.sym("mu", k), ca.SX.sym("nu", k)
+            Js = self.J[rows, :]
+            c0 = ca.substitute(self.c[rows], q, q0)
+            r = ca.vertcat(q - qe - Js.T @ mu, qd - qde - Js.T @ nu, self.c[rows] - c0,
+                           Js @ qd)
+            self._fn[key] = ca.Function("proj", [q, qd, qe, qde, q0, mu, nu, p], [r])
+        return self._fn[key]
+
     def constraint_values(self, constraints: tuple[str, ...]) -> ca.Function:
         key = ("cvals", constraints)
         if key not in self._fn:

@@ -90,6 +90,7 @@ class Discretization:
     tau: list[list[Any]] = field(default_factory=list)
     quad: list[QuadPoint] = field(default_factory=list)
     checks: list[Check] = field(default_factory=list)
+    projections: list[Any] = field(default_factory=list)  # (phase, mu, nu) per stance node
     impacts: list[tuple[int, Any, Any, Any]] = field(default_factory=list)  # phase, q, qd-, qd+
     roles: list[tuple[Any, tuple]] = field(default_factory=list)  # (variable, role)
 
@@ -211,11 +212,15 @@ class SegmentTranscription(Transcription):
                                             "force", ph.name, [cx[ic]], lo / fu, hi / fu)
                     self._wall(bk, ocp, disc, ph, pt.q, p, tagp)
                     disc.quad.append(QuadPoint(iph, k, h * pt.weight, pt.q, pt.qd, tau, sp, sm))
+                q_prev = q
                 q, qd = node_vars(iph, ph, k + 1)
-                self.impose(bk, disc, q - out.q_end, n, f"{ph.name}/{k}/continuity_q",
-                            "continuity", ph.name, ocp.coord_units)
-                self.impose(bk, disc, qd - out.qd_end, n, f"{ph.name}/{k}/continuity_qd",
-                            "continuity", ph.name, ocp.rate_units)
+                if ph.contacts:
+                    self._projected_continuity(bk, ocp, disc, ph, k, q, qd, out, q_prev, p)
+                else:
+                    self.impose(bk, disc, q - out.q_end, n, f"{ph.name}/{k}/continuity_q",
+                                "continuity", ph.name, ocp.coord_units)
+                    self.impose(bk, disc, qd - out.qd_end, n, f"{ph.name}/{k}/continuity_qd",
+                                "continuity", ph.name, ocp.rate_units)
                 if k + 1 < M:
                     self._wall(bk, ocp, disc, ph, q, p, f"{ph.name}/{k + 1}")
                 nodes.append(Node(iph, k + 1, q, qd))
@@ -234,6 +239,20 @@ class SegmentTranscription(Transcription):
             x = bk.apply(ocp.model.sym.point_x(w), q, p)
             self.impose(bk, disc, x, len(w), f"{tag}/wall", "wall", ph.name, ["m"] * len(w),
                         0.0, np.inf)
+
+    def _projected_continuity(self, bk, ocp, disc, ph, k, q, qd, out, q_prev, p):
+        """Stance continuity with the contacts held exactly at every node (see
+        :meth:`climbopt.mechanics.SymbolicModel.projection_residual`)."""
+        n, kc = ocp.model.n, len(ph.contacts)
+        tag = f"{ph.name}/{k}"
+        mu = bk.variable(f"{tag}/mu", kc, tag=f"{tag}/projection_q")
+        nu = bk.variable(f"{tag}/nu", kc, tag=f"{tag}/projection_qd")
+        disc.projections.append((ph.name, mu, nu))
+        r = bk.apply(ocp.model.sym.projection_residual(ph.contacts), q, qd, out.q_end,
+                     out.qd_end, q_prev, mu, nu, p)
+        self.impose(bk, disc, r, 2 * n + 2 * kc, f"{tag}/continuity", "continuity", ph.name,
+                    ocp.coord_units + ocp.rate_units + ocp.contact_units(ph.contacts, "value")
+                    + ocp.contact_units(ph.contacts, "rate"))
 
     def _impact(self, bk, ocp, disc, iph, ph, q, qd_minus, p):
         n, k = ocp.model.n, len(ph.contacts)

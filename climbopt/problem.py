@@ -47,7 +47,7 @@ class Problem:
     # ----------------------------------------------------------------------------------------
     def extract(self, res) -> Solution:
         ocp, disc, m = self.ocp, self.disc, self.model
-        n, nact = m.n, len(m.actuated)
+        nact = len(m.actuated)
         exprs: list[Any] = list(disc.h)
         for nodes in disc.nodes:
             for nd in nodes:

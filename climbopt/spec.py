@@ -189,7 +189,6 @@ def validate(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
     """Validate raw spec data into a Spec; every error names its field."""
     from climbopt.guess import STRATEGIES
     from climbopt.model import Model
-    from climbopt.registry import registry
 
     if not isinstance(data, dict):
         raise SpecError("spec", "must be a TOML document of tables")

@@ -25,7 +25,7 @@ def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 2
     act = list(model.sym.act_index)
     ang = [i for i, u in enumerate(model.coordinate_units()) if u == "rad" and i >= 3]
     t, q, qd, ph = sol.arrays["t"], sol.arrays["q"], sol.arrays["qd"], sol.arrays["phase"]
-    tau, t_seg, seg_ph = sol.arrays["tau"], sol.arrays["t_seg"], sol.arrays["seg_phase"]
+    tau, seg_ph = sol.arrays["tau"], sol.arrays["seg_phase"]
     by_phase = []
     peak_power = 0.0
     traj_t, traj_x = [], []
@@ -36,17 +36,20 @@ def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 2
         x = np.concatenate([q[nodes[0]], qd[nodes[0]]])
         err_m = err_rad = err_rate = 0.0
         ok = True
+        f, jac = _rhs_functions(model, cons)
         for j, k in enumerate(segs):
             t0, t1 = t[nodes[j]], t[nodes[j + 1]]
             u = tau[k]
 
-            def rhs(_t, y, u=u):
-                qdd, _ = model.forward_dynamics(y[:n], y[n:], u, cons)
-                return np.concatenate([y[n:], qdd])
+            def rhs(_t, y, u=u, f=f):
+                return f(y, u, model._p).full().ravel()
+
+            def rhs_jac(_t, y, u=u, jac=jac):
+                return jac(y, u, model._p).full()
 
             if t1 <= t0:
                 continue
-            r = solve_ivp(rhs, (t0, t1), x, method="Radau", rtol=rtol, atol=atol,
+            r = solve_ivp(rhs, (t0, t1), x, method="Radau", jac=rhs_jac, rtol=rtol, atol=atol,
                           dense_output=True)
             if not r.success or not np.all(np.isfinite(r.y)):
                 ok = False
@@ -78,6 +81,38 @@ def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 2
     out["trajectory"] = (np.concatenate(traj_t) if traj_t else np.zeros(0),
                          np.concatenate(traj_x) if traj_x else np.zeros((0, 2 * n)))
     return out
+
+
+def _rhs_functions(model: Model, cons: tuple[str, ...]):
+    """xdot(x, tau, p) of eq. 10 (eq. 7 in flight) and its Jacobian, for the stiff integrator.
+
+    The KKT system [M -J^T; J 0] [qdd; lam] = [f_cg + u; -Jdot qd] is solved numerically at
+    each call (MX with a linear solver); the symbolic model provides its blocks.
+    """
+    import casadi as ca
+
+    sym, n = model.sym, model.n
+    key = ("resim", cons)
+    if key not in sym._fn:
+        fn = sym.functions
+        x, u = ca.MX.sym("x", 2 * n), ca.MX.sym("tau", len(model.actuated))
+        p = ca.MX.sym("p", sym.p.numel())
+        q, qd = x[:n], x[n:]
+        rhs = fn["f_cg"](q, qd, p) + fn["u"](qd, u, p)
+        M = fn["M"](q, p)
+        if cons:
+            rows = sym.rows(cons)
+            J = fn["J"](q, p)[rows, :]
+            k = len(rows)
+            K = ca.blockcat([[M, -J.T], [J, ca.MX.zeros(k, k)]])
+            sol = ca.solve(K, ca.vertcat(rhs, -fn["Jdqd"](q, qd, p)[rows]), "qr")
+            qdd = sol[:n]
+        else:
+            qdd = ca.solve(M, rhs, "qr")
+        xd = ca.vertcat(qd, qdd)
+        sym._fn[key] = (ca.Function("xdot", [x, u, p], [xd]),
+                        ca.Function("xdot_jac", [x, u, p], [ca.jacobian(xd, x)]))
+    return sym._fn[key]
 
 
 def impact_error(model: Model, sol: Solution, phases) -> float:
