@@ -5,7 +5,7 @@ Public API::
     climbopt.morphology(name, **param_overrides) -> Model
     climbopt.plugins() -> {kind: [names]}
     climbopt.load_spec(path, overrides=()) -> Spec
-    climbopt.run(spec, out=None) -> Solution
+    climbopt.run(spec, out=None) -> (Solution, run folder)
     climbopt.Solution.load(folder)
 """
 

@@ -55,6 +55,8 @@ def _print_summary(s: dict, folder: Path) -> None:
         return fmt.format(v) if isinstance(v, (int, float)) else str(v)
 
     print(f"status        {s.get('status')}  ({s.get('return_status', '')})")
+    if s.get("status") != "optimal":
+        print("              not a solution: the figures below are the solver's last iterate")
     print(f"CoT           {g('cot')}   (objective {g('objective')})")
     wf = s.get("work_fraction", {})
     print("work shares   " + "  ".join(f"{k} {v:.2f}" for k, v in wf.items()))
@@ -91,7 +93,7 @@ def main(argv=None) -> int:
 
             return main_birds(args)
     except SpecError as exc:
-        print(f"climbopt: invalid input: {exc}", file=sys.stderr)
+        print(f"climbopt: error: {exc}", file=sys.stderr)
         return 2
     ap.error(f"unknown command {args.command!r}")
     return 2

@@ -236,8 +236,8 @@ def test_mass_matrix_matches_kinetic_energy_hessian(m):
     for i in range(m.n):
         for j in range(m.n):
             ei, ej = np.eye(m.n)[i] * h, np.eye(m.n)[j] * h
-            H[i, j] = (m.kinetic_energy(q, ei + ej) - m.kinetic_energy(q, ei - ej)
-                       - m.kinetic_energy(q, -ei + ej) + m.kinetic_energy(q, -ei - ej)) / (4 * h * h)
+            T = m.kinetic_energy
+            H[i, j] = (T(q, ei + ej) - T(q, ei - ej) - T(q, -ei + ej) + T(q, -ei - ej)) / (4*h*h)
     np.testing.assert_allclose(H, M, rtol=0, atol=1e-12 * np.abs(M).max())
 
 
