@@ -42,7 +42,7 @@ def test_every_imposed_constraint_holds_in_si(solved):
                  "liftoff", "final_pose", "final_rest", "stride_time", "slack"):
         assert kind in kinds, f"no {kind} constraint recorded"
     worst = {}
-    for c, v, lb, ub, viol in problem.last_checks:
+    for c, _v, _lb, _ub, viol in problem.last_checks:
         worst[c.kind] = max(worst.get(c.kind, 0.0), float(np.max(viol)) if viol.size else 0.0)
     assert max(worst.values()) < TOL, worst
 
