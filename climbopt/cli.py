@@ -38,6 +38,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-track", action="store_true", help="do not log to MLflow")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sub.add_parser("plugins", help="list the registered plugins")
+    sw = sub.add_parser("sweep", help="run a spec's [sweep] in parallel, tracked as one parent")
+    _spec_args(sw)
+    sw.add_argument("--out", type=Path, default=None, help="sweep folder (default runs/out/...)")
+    sw.add_argument("--jobs", type=int, default=None, help="parallel workers (default: all "
+                    "cores)")
+    sw.add_argument("--no-track", action="store_true", help="do not log to MLflow")
     v = sub.add_parser("validate", help="validate a spec and print it resolved")
     _spec_args(v)
     try:
@@ -88,6 +94,8 @@ def main(argv=None) -> int:
             return 0
         if args.command == "run":
             return _run(args)
+        if args.command == "sweep":
+            return _sweep(args)
         if args.command == "birds":
             from climbopt.birds.cli import main_birds
 
@@ -128,6 +136,36 @@ def _run(args) -> int:
         return 3
     _print_summary(sol.summary, folder)
     return exit_code(sol.summary.get("status", "failed"))
+
+
+def _sweep(args) -> int:
+    from climbopt.executor import default_workers
+    from climbopt.spec import read_toml
+    from climbopt.sweep import plan
+    from climbopt.sweep_run import check_sweep_out, default_sweep_out, exit_code, run_sweep
+
+    if args.jobs is not None and args.jobs < 1:
+        raise SpecError("--jobs", f"must be >= 1; got {args.jobs}")
+    jobs = args.jobs or default_workers()
+    pl = plan(read_toml(args.spec), args.overrides, workers=jobs)
+    out = check_sweep_out(args.out if args.out is not None else
+                          default_sweep_out(pl.points[0].spec))
+    print(f"sweep: {len(pl.points)} points over {', '.join(pl.axes)} ({pl.mode}; "
+          f"continuation {'on' if pl.continuation else 'off'}), {jobs} workers", file=sys.stderr)
+    try:
+        rows, folder = run_sweep(pl, out, jobs=jobs, track=not args.no_track)
+    except KeyboardInterrupt:
+        print("climbopt: interrupted; unfinished points are recorded as killed", file=sys.stderr)
+        return 3
+    axes = list(pl.axes)
+    print("  ".join(f"{a:>18}" for a in axes) + f"  {'status':>14}  {pl.metric:>10}  iter")
+    for r in rows:
+        m = r.get(pl.metric)
+        ms = f"{m:10.4g}" if isinstance(m, (int, float)) else f"{'':>10}"
+        print("  ".join(f"{r[a]!s:>18}" for a in axes) + f"  {r['status']:>14}  {ms}  "
+              f"{r.get('iterations', '')}")
+    print(f"saved         {folder / 'sweep.csv'}")
+    return exit_code(rows)
 
 
 if __name__ == "__main__":

@@ -99,3 +99,43 @@ def trajectory_overlay(solutions: dict[str, Solution], path: Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def sweep_plot(plan, rows, path: Path) -> Path:
+    """The swept metric against the first axis, one line per combination of the other axes;
+    points that did not end optimal are marked (x) on the axis with their status. For a sweep
+    of task.jump_height the ballistic limit g dt^2 / 2 (eq. 1-2) is drawn."""
+    axes = list(plan.axes)
+    first, metric = axes[0], plan.metric
+    fig, ax = plt.subplots(figsize=(6, 4))
+    groups: dict[str, list] = {}
+    for r in rows:
+        label = ", ".join(f"{k}={r[k]}" for k in axes[1:]) or metric
+        groups.setdefault(label, []).append(r)
+    numeric = all(isinstance(r[first], (int, float)) for r in rows)
+    for label, rs in groups.items():
+        ok = [r for r in rs if r["status"] == "optimal" and isinstance(r.get(metric), float)]
+        xs = [r[first] if numeric else str(r[first]) for r in ok]
+        ax.plot(xs, [r[metric] for r in ok], "o-", ms=4, label=label)
+    bad = [r for r in rows if r["status"] != "optimal"]
+    if bad:
+        ax.plot([r[first] if numeric else str(r[first]) for r in bad], [0.0] * len(bad), "rx",
+                ms=8, label="not optimal (" + ", ".join(sorted({r["status"] for r in bad}))
+                + ")")
+    if first == "task.jump_height" and "task.stride_time" not in axes:
+        spec = plan.points[0].spec
+        dt = spec.task.stride_time
+        from climbopt.model import Model
+        from climbopt.registry import registry
+
+        g = Model(registry().get("morphology", spec.morphology.name)(),
+                  spec.morphology.params).params["g"]
+        ax.axvline(g * dt**2 / 2, color="k", ls="--", lw=1,
+                   label=f"ballistic limit g dt^2/2 = {g * dt**2 / 2 * 1e3:.1f} mm")
+    ax.set_xlabel(first)
+    ax.set_ylabel(metric)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -100,7 +100,7 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
                    "success": False, "complete": False, "message": "interrupted (Ctrl-C)"}
         _write_summary(folder, summary)
         if tracked:
-            _log(tracked, summary, folder, "killed")
+            log_summary(tracked, summary, folder, "killed")
         raise
     except Exception as exc:
         summary = {**base, **(sol.summary if sol else {}), "status": "failed", "success": False,
@@ -109,7 +109,7 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
         _write_summary(folder, summary)
         sol = Solution({}, summary)
     if tracked:
-        _log(tracked, sol.summary, folder, sol.summary["status"])
+        log_summary(tracked, sol.summary, folder, sol.summary["status"])
     return sol, folder
 
 
@@ -130,7 +130,7 @@ def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool) -> Non
         plots.energy_work(model, sol, phases, folder / "energy_work.png")
 
 
-def _log(tracked, summary: dict[str, Any], folder: Path, status: str) -> None:
+def log_summary(tracked, summary: dict[str, Any], folder: Path, status: str) -> None:
     from climbopt.tracking import MLFLOW_STATUS, flatten, git_commit, numeric_metrics
 
     params = flatten(summary.get("spec", {}))

@@ -7,6 +7,9 @@ import os
 
 import matplotlib
 
-BUILTIN_PLUGINS = "tail,stance_flight_stance,cot,collocation,casadi"
+BUILTIN_PLUGINS = ("tail,ankle,stance_flight_stance,cot,cot_torque2,collocation,casadi"
+                   ",multiple_shooting,pyomo")
+# the in-repo example package (pip install -e examples/climbopt-displaced-joints)
+BUILTIN_PLUGINS += ",displaced_joints,stance_tailoff_flight_stance"
 os.environ["CLIMBOPT_PLUGINS"] = os.environ.get("CLIMBOPT_TEST_PLUGINS", BUILTIN_PLUGINS)
 matplotlib.use("Agg")

@@ -55,6 +55,35 @@ def two_link_ik(hip, foot, l1, l2):
     return ang((kx - hx, ky - hy)), ang((fx - kx, fy - ky)), (kx, ky)
 
 
+def rod(name, m, length):
+    """A uniform rod hanging along its frame's -y: inertia m l^2 / 12 about its centre."""
+    return Body(name, m, m * length**2 / 12, (0.0, -length / 2))
+
+
+def body_and_legs(p, hip=(0.0, 0.0)):
+    """The elliptic body (inertia 1/5 m (a^2 + b^2), Table II) and the two-segment leg, hip A at
+    ``hip`` in the body frame, knee B between the segments; shared by the leg-based plugins."""
+    l, r = p["l_leg"], p["r"]
+    body = Body("body", p["m_body"], p["m_body"] * (p["a"] ** 2 + p["b"] ** 2) / 5)
+    joints = (
+        Joint("alpha_A", "body", rod("upper_leg", p["m_leg"], l), hip, True, r),
+        Joint("alpha_B", "upper_leg", rod("lower_leg", p["m_leg"], l), (0.0, -l), True, r),
+    )
+    points = {
+        "body": Point("body"), "hip": Point("body", hip), "head": Point("body", (0.0, p["b"])),
+        "knee": Point("upper_leg", (0.0, -l)), "foot": Point("lower_leg", (0.0, -l)),
+    }
+    return body, joints, points
+
+
+def leg_pose(params) -> tuple[float, float]:
+    """alpha_A, alpha_B of the documented start pose: body centre at (POSE_BODY_X, 0), phi = 0,
+    foot on the wall at (0, POSE_FOOT_Y), knee bent down (two-link inverse kinematics)."""
+    tA, tB, _ = two_link_ik((POSE_BODY_X, 0.0), (0.0, POSE_FOOT_Y), params["l_leg"],
+                            params["l_leg"])
+    return tA, tB - tA
+
+
 class Tail(Morphology):
     __doc__ = __doc__
     name = "tail"
@@ -73,23 +102,10 @@ class Tail(Morphology):
     force_min = {"tail_x": 1e-6}
 
     def declare(self, p):
-        l, lt, r = p["l_leg"], p["l_tail"], p["r"]
-
-        def rod(name, m, length):
-            return Body(name, m, m * length**2 / 12, (0.0, -length / 2))
-
-        body = Body("body", p["m_body"], p["m_body"] * (p["a"] ** 2 + p["b"] ** 2) / 5)
-        joints = (
-            Joint("alpha_A", "body", rod("upper_leg", p["m_leg"], l), (0.0, 0.0), True, r),
-            Joint("alpha_B", "upper_leg", rod("lower_leg", p["m_leg"], l), (0.0, -l), True, r),
-            Joint("alpha_C", "body", rod("tail", p["m_tail"], lt), (0.0, 0.0), True, r),
-        )
-        points = {
-            "body": Point("body"), "hip": Point("body"), "tail_joint": Point("body"),
-            "head": Point("body", (0.0, p["b"])),
-            "knee": Point("upper_leg", (0.0, -l)), "foot": Point("lower_leg", (0.0, -l)),
-            "tail_tip": Point("tail", (0.0, -lt)),
-        }
+        lt, r = p["l_tail"], p["r"]
+        body, joints, points = body_and_legs(p)
+        joints += (Joint("alpha_C", "body", rod("tail", p["m_tail"], lt), (0.0, 0.0), True, r),)
+        points |= {"tail_joint": Point("body"), "tail_tip": Point("tail", (0.0, -lt))}
         contacts = (Contact("foot_x", "x", "foot"), Contact("foot_y", "y", "foot"),
                     Contact("tail_x", "x", "tail_tip"))
         return Declaration(
@@ -101,14 +117,13 @@ class Tail(Morphology):
         )
 
     def default_pose(self, params):
-        hip = (POSE_BODY_X, 0.0)
-        tA, tB, _ = two_link_ik(hip, (0.0, POSE_FOOT_Y), params["l_leg"], params["l_leg"])
+        aA, aB = leg_pose(params)
         lt = params["l_tail"]
         if lt <= POSE_BODY_X:
             raise ValueError("the tail is too short to reach the wall from the default pose")
         tip_y = -math.sqrt(lt**2 - POSE_BODY_X**2)
         tC = math.atan2(-POSE_BODY_X, -tip_y)
-        return np.array([POSE_BODY_X, 0.0, 0.0, tA, tB - tA, tC])
+        return np.array([POSE_BODY_X, 0.0, 0.0, aA, aB, tC])
 
 
 @hookimpl

@@ -1,0 +1,223 @@
+"""Running a planned sweep: parallel points, deterministic continuation, one MLflow parent run.
+
+Every point follows the one run path (:func:`climbopt.runner.run`, untracked in the worker); the
+parent schedules a point when its predecessor in the chain has finished, warm-starting it from
+the nearest optimal ancestor in that chain (cold if there is none), then logs it as a child run.
+A failed, infeasible or killed point is recorded with its status and never stops the sweep.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from climbopt.errors import SpecError
+from climbopt.executor import LocalExecutor, is_worker_death
+from climbopt.solution import _jsonable
+from climbopt.sweep import Point, SweepPlan
+
+COLUMNS = ("index", "chain", "warm_from", "status", "success", "cot", "objective", "iterations",
+           "solve_seconds", "build_seconds", "max_violation", "resim_error_m",
+           "flight_fraction", "liftoff_dx", "peak_torque", "peak_power_resim", "folder")
+
+
+def solve_point(spec, folder: str, warm_folder: str | None) -> dict[str, Any]:
+    """Worker: one point through the run path; returns its summary (plain data)."""
+    from climbopt.runner import run
+
+    if warm_folder is not None:
+        spec = replace(spec, initial_guess=replace(spec.initial_guess, from_run=warm_folder))
+    sol, _ = run(spec, out=Path(folder), track=False, figures=False)
+    return _jsonable(sol.summary)
+
+
+def default_sweep_out(spec) -> Path:
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / "out" / spec.experiment.name / f"sweep-{stamp}"
+
+
+def check_sweep_out(out: Path) -> Path:
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise SpecError("--out", f"{str(out)!r} exists and is not a folder")
+    if (out / "sweep.csv").exists():
+        raise SpecError("--out", f"{str(out)!r} already holds a sweep; choose another folder")
+    return out
+
+
+class _Progress:
+    def __init__(self, n: int, stream=sys.stderr):
+        self.n, self.k, self.t0, self.stream = n, 0, time.perf_counter(), stream
+
+    def update(self, p: Point, s: dict[str, Any]) -> None:
+        self.k += 1
+        width = 24
+        done = int(width * self.k / self.n)
+        vals = ", ".join(f"{k}={v}" for k, v in p.values.items())
+        cot = s.get("cot")
+        cot_s = f"CoT {cot:.4g}" if isinstance(cot, (int, float)) else ""
+        print(f"[{'#' * done}{'.' * (width - done)}] {self.k}/{self.n} "
+              f"{time.perf_counter() - self.t0:6.1f}s  point {p.index} ({vals}): "
+              f"{s.get('status')} {cot_s}", file=self.stream, flush=True)
+
+
+def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool = True,
+              executor=None) -> tuple[list[dict[str, Any]], Path]:
+    """Run every point; returns the rows of sweep.csv and the sweep folder."""
+    out = check_sweep_out(out)
+    out.mkdir(parents=True, exist_ok=True)
+    base = plan.points[0].spec
+    (out / "sweep.json").write_text(json.dumps(_jsonable({
+        "axes": plan.axes, "mode": plan.mode, "continuation": plan.continuation,
+        "metric": plan.metric, "spec": base.to_dict(),
+        "points": [{"index": p.index, "values": p.values, "chain": p.chain,
+                    "warm_from": p.warm_from, "spec_hash": p.spec.hash()} for p in plan.points],
+    }), indent=2))
+    parent = None
+    if track:
+        from climbopt.tracking import TrackedRun, flatten
+
+        parent = TrackedRun(base.experiment.name, run_name=out.name,
+                            tags={"climbopt.kind": "sweep"})
+        parent.log(params={**flatten(base.to_dict()),
+                           **{f"sweep.{k}": v for k, v in plan.axes.items()},
+                           "sweep.mode": plan.mode, "sweep.continuation": plan.continuation})
+    ex = executor or LocalExecutor(jobs)
+    summaries: dict[int, dict[str, Any]] = {}
+    folders = {p.index: out / f"point-{p.index:04d}" for p in plan.points}
+    by_index = {p.index: p for p in plan.points}
+    children: dict[int, list[Point]] = {}
+    for p in plan.points:
+        if p.warm_from is not None:
+            children.setdefault(p.warm_from, []).append(p)
+    progress = _Progress(len(plan.points))
+    running: dict[Any, Point] = {}
+
+    def warm_source(p: Point) -> str | None:
+        i = p.warm_from
+        while i is not None:
+            if summaries.get(i, {}).get("status") == "optimal":
+                return str(folders[i])
+            i = by_index[i].warm_from
+        return None
+
+    def submit(p: Point) -> None:
+        fut = ex.submit(solve_point, p.spec, str(folders[p.index]), warm_source(p))
+        running[fut] = p
+
+    interrupted = False
+    try:
+        for p in plan.points:
+            if p.warm_from is None:
+                submit(p)
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        while running:
+            done, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for fut in sorted(done, key=lambda f: running[f].index):
+                p = running.pop(fut)
+                summaries[p.index] = _result(fut, p, folders[p.index])
+                progress.update(p, summaries[p.index])
+                _log_child(parent, p, summaries[p.index], folders[p.index])
+                for c in children.get(p.index, []):
+                    submit(c)
+    except KeyboardInterrupt:
+        interrupted = True
+        ex.shutdown(cancel=True)
+    finally:
+        if executor is None and not interrupted:
+            ex.shutdown()
+    for p in plan.points:  # points that never ran (interrupted) are recorded as killed
+        if p.index not in summaries:
+            summaries[p.index] = _recorded(folders[p.index], "killed", "sweep interrupted")
+            _log_child(parent, p, summaries[p.index], folders[p.index])
+    rows = [_row(p, summaries[p.index], folders[p.index]) for p in plan.points]
+    _write(out, plan, rows)
+    if parent is not None:
+        from climbopt.tracking import MLFLOW_STATUS
+
+        counts = _counts(rows)
+        parent.log(metrics={f"n_{k}": float(v) for k, v in counts.items()},
+                   tags={"status": "killed" if interrupted else "complete"})
+        parent.c.log_artifact(parent.run_id, str(out / "sweep.csv"))
+        if (out / "sweep.png").exists():
+            parent.c.log_artifact(parent.run_id, str(out / "sweep.png"))
+        parent.end(MLFLOW_STATUS["killed"] if interrupted else "FINISHED")
+    if interrupted:
+        raise KeyboardInterrupt
+    return rows, out
+
+
+def _recorded(folder: Path, status: str, message: str) -> dict[str, Any]:
+    """A summary for a point whose worker died or never ran."""
+    s = {"status": status, "success": False, "complete": False, "message": message}
+    folder.mkdir(parents=True, exist_ok=True)
+    if not (folder / "summary.json").exists():
+        (folder / "summary.json").write_text(json.dumps(s, indent=2))
+    return s
+
+
+def _result(fut, p: Point, folder: Path) -> dict[str, Any]:
+    try:
+        return fut.result()
+    except BaseException as exc:  # noqa: BLE001 - a point's failure is a result
+        status = "killed" if is_worker_death(exc) else "failed"
+        return _recorded(folder, status, f"{type(exc).__name__}: {exc}")
+
+
+def _log_child(parent, p: Point, s: dict[str, Any], folder: Path) -> None:
+    if parent is None:
+        return
+    from climbopt.runner import log_summary
+    from climbopt.tracking import TrackedRun
+
+    child = TrackedRun(p.spec.experiment.name, run_name=f"{folder.parent.name}/{folder.name}",
+                       parent_run_id=parent.run_id,
+                       tags={"climbopt.spec_hash": p.spec.hash(),
+                             **{f"sweep.{k}": str(v) for k, v in p.values.items()}})
+    if "spec" not in s:
+        s = {**s, "spec": p.spec.to_dict()}
+    log_summary(child, s, folder, s.get("status", "failed"))
+
+
+def _row(p: Point, s: dict[str, Any], folder: Path) -> dict[str, Any]:
+    row: dict[str, Any] = {"index": p.index, "chain": p.chain,
+                           "warm_from": "" if p.warm_from is None else p.warm_from}
+    row.update(p.values)
+    for k in COLUMNS[3:-1]:
+        row[k] = s.get(k, "")
+    for k, v in (s.get("work_fraction") or {}).items():
+        row[f"work_fraction.{k}"] = v
+    row["folder"] = str(folder)
+    return row
+
+
+def _counts(rows) -> dict[str, int]:
+    out = {"points": len(rows)}
+    for st in ("optimal", "infeasible", "max_iterations", "failed", "killed"):
+        out[st] = sum(1 for r in rows if r["status"] == st)
+    return out
+
+
+def _write(out: Path, plan: SweepPlan, rows: list[dict[str, Any]]) -> None:
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    with open(out / "sweep.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    from climbopt.plots import sweep_plot
+
+    sweep_plot(plan, rows, out / "sweep.png")
+
+
+def exit_code(rows) -> int:
+    """0 when every point ended with a status; 3 when any is failed or killed."""
+    return 3 if any(r["status"] in ("failed", "killed") for r in rows) else 0
