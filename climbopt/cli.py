@@ -44,6 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--jobs", type=int, default=None, help="parallel workers (default: all "
                     "cores)")
     sw.add_argument("--no-track", action="store_true", help="do not log to MLflow")
+    rp = sub.add_parser("report", help="regenerate the paper's figures and Table III")
+    rp.add_argument("--out", type=Path, default=Path("runs/out/report"), help="report folder")
+    rp.add_argument("--specs", type=Path, default=Path("runs"), help="folder of the specs")
+    rp.add_argument("--jobs", type=int, default=None, help="parallel workers for the sweeps")
+    rp.add_argument("--no-track", action="store_true", help="do not log to MLflow")
     v = sub.add_parser("validate", help="validate a spec and print it resolved")
     _spec_args(v)
     try:
@@ -96,6 +101,12 @@ def main(argv=None) -> int:
             return _run(args)
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "report":
+            from climbopt.report import report
+
+            code, page = report(args.out, args.specs, args.jobs, track=not args.no_track)
+            print(f"saved         {page}")
+            return code
         if args.command == "birds":
             from climbopt.birds.cli import main_birds
 
