@@ -122,10 +122,12 @@ def _plugins() -> int:
     from climbopt.registry import registry
 
     reg = registry()
-    print(f"{'kind':<14}{'name':<26}{'package':<26}version")
-    for kind, table in reg.plugins.items():
-        for name, info in sorted(table.items()):
-            print(f"{kind:<14}{name:<26}{info.package:<26}{info.version}")
+    infos = [i for table in reg.plugins.values() for _, i in sorted(table.items())]
+    wn = max([len("name")] + [len(i.name) for i in infos]) + 2
+    wp = max([len("package")] + [len(i.package) for i in infos]) + 2
+    print(f"{'kind':<14}{'name':<{wn}}{'package':<{wp}}version")
+    for i in infos:
+        print(f"{i.kind:<14}{i.name:<{wn}}{i.package:<{wp}}{i.version}")
     for p in reg.problems:
         print(f"warning: {p}", file=sys.stderr)
     return 0
@@ -171,7 +173,7 @@ def _sweep(args) -> int:
     axes = list(pl.axes)
     print("  ".join(f"{a:>18}" for a in axes) + f"  {'status':>14}  {pl.metric:>10}  iter")
     for r in rows:
-        m = r.get(pl.metric)
+        m = r.get(pl.metric) if r["status"] == "optimal" else None  # no value: not a solution
         ms = f"{m:10.4g}" if isinstance(m, (int, float)) else f"{'':>10}"
         print("  ".join(f"{r[a]!s:>18}" for a in axes) + f"  {r['status']:>14}  {ms}  "
               f"{r.get('iterations', '')}")

@@ -2,7 +2,8 @@
 
 ``CLIMBOPT_PLUGINS`` (comma-separated entry-point names, or ``all``, the default) chooses which
 installed plugins load. A plugin that fails to import, or registers a name already taken, is
-reported (``registry().problems``) and skipped; the others still load.
+reported (``registry().problems``, naming the plugin and its package) and skipped; the others
+still load. climbopt's own plugins load first, so a third-party plugin cannot shadow a built-in.
 """
 
 from __future__ import annotations
@@ -57,6 +58,11 @@ def _selected() -> set[str] | None:
     return {s.strip() for s in raw.split(",") if s.strip()}
 
 
+def _load_order(ep) -> tuple[bool, str, str]:
+    pkg = getattr(getattr(ep, "dist", None), "name", None) or ""
+    return (pkg != "climbopt", pkg, ep.name)
+
+
 def load_registry(extra_modules: tuple[object, ...] = ()) -> Registry:
     """Discover entry points (and any extra hook modules, for tests) into a fresh Registry."""
     pm = pluggy.PluginManager("climbopt")
@@ -64,7 +70,9 @@ def load_registry(extra_modules: tuple[object, ...] = ()) -> Registry:
     reg = Registry(plugins={k: {} for k in hookspecs.KINDS})
     chosen = _selected()
     sources: list[tuple[str, str, str, object]] = []
-    for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
+    # climbopt's own plugins first, so that a duplicate name is reported against the newcomer
+    # (whatever its name sorts as); then by package and entry-point name
+    for ep in sorted(entry_points(group=GROUP), key=_load_order):
         if chosen is not None and ep.name not in chosen:
             continue
         dist = getattr(ep, "dist", None)

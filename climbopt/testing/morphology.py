@@ -1,7 +1,7 @@
-"""Properties every registered morphology's derived dynamics must have.
+"""Morphology contracts: properties every registered morphology's derived dynamics must have.
 
-Parametrised over ``climbopt.plugins()["morphology"]``: a new morphology plugin is tested here
-automatically. Sign convention under test (climbopt.model): M qdd = f_cg + u + J^T lam.
+Sign convention under test (climbopt.model): M qdd = f_cg + u + J^T lam. Each test takes the
+``morphology_model`` fixture (climbopt.testing.fixtures), one parameter per registered morphology.
 """
 
 from __future__ import annotations
@@ -11,14 +11,14 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import climbopt
+from climbopt.testing._contract import contract
+from climbopt.testing.fixtures import rng_for
 
-MORPHOLOGIES = climbopt.plugins()["morphology"]
+HOOK = "climbopt_morphologies"
 N_STATES = 20
+H_REL = 1e-4  # relative step of the dynamics derivative check
 
-
-@pytest.fixture(scope="module", params=MORPHOLOGIES)
-def m(request):
-    return climbopt.morphology(request.param)
+__all__: list[str] = []  # filled at the end: the test functions
 
 
 def _undamped(m):
@@ -28,7 +28,7 @@ def _undamped(m):
 
 
 def _rng(m, salt: int) -> np.random.Generator:
-    return np.random.default_rng([salt, sum(map(ord, m.name))])
+    return rng_for(m.name, salt)
 
 
 def _random_q(m, rng) -> np.ndarray:
@@ -61,7 +61,9 @@ def _contact_sets(m):
 
 
 # -- mass matrix ---------------------------------------------------------------------------------
-def test_mass_matrix_symmetric_positive_definite(m):
+@contract(HOOK)
+def test_mass_matrix_symmetric_positive_definite(morphology_model):
+    m = morphology_model
     for q, _, _ in _states(m, 1):
         M = m.mass_matrix(q)
         assert M.shape == (m.n, m.n)
@@ -72,8 +74,10 @@ def test_mass_matrix_symmetric_positive_definite(m):
         np.linalg.cholesky(M)
 
 
-def test_mass_matrix_base_block_is_total_mass(m):
+@contract(HOOK)
+def test_mass_matrix_base_block_is_total_mass(morphology_model):
     """The translational block of M is m0 I (the base coordinates translate every body)."""
+    m = morphology_model
     for q, _, _ in _states(m, 2, 5):
         M = m.mass_matrix(q)
         np.testing.assert_allclose(M[:2, :2], m.total_mass * np.eye(2), rtol=0,
@@ -81,13 +85,15 @@ def test_mass_matrix_base_block_is_total_mass(m):
 
 
 # -- energy --------------------------------------------------------------------------------------
-def test_free_flight_conserves_energy(m):
+@contract(HOOK)
+def test_free_flight_conserves_energy(morphology_model):
     """Without damping and torque, M qdd = f_cg conserves T + V.
 
     The drift of T + V is normalised by the largest kinetic energy along the trajectory, not by
     T + V itself: V carries an arbitrary gravity offset (m0 g y) that would make a relative
     drift trivially small.
     """
+    m = morphology_model
     mu = _undamped(m)
     rng = _rng(m, 3)
     q0, qd0 = _random_q(mu, rng), _random_qd(mu, rng)
@@ -114,15 +120,19 @@ def test_free_flight_conserves_energy(m):
     assert np.ptp(T) > 1e-3 * scale
 
 
-def test_kinetic_energy_is_quadratic_form(m):
+@contract(HOOK)
+def test_kinetic_energy_is_quadratic_form(morphology_model):
+    m = morphology_model
     for q, qd, _ in _states(m, 4, 5):
         T = m.kinetic_energy(q, qd)
         assert T == pytest.approx(0.5 * qd @ m.mass_matrix(q) @ qd, rel=1e-12)
 
 
 # -- contacts: eq. 8-10 --------------------------------------------------------------------------
-def test_contact_forces_keep_constraints_eq10(m):
+@contract(HOOK)
+def test_contact_forces_keep_constraints_eq10(morphology_model):
     """lam of eq. 10 makes the accelerations satisfy J qdd + Jdot qd = 0 (eq. 9)."""
+    m = morphology_model
     for name, cs in _contact_sets(m).items():
         for q, qd, tau in _states(m, 5, 10):
             M = m.mass_matrix(q)
@@ -145,7 +155,9 @@ def test_contact_forces_keep_constraints_eq10(m):
             np.testing.assert_allclose(lam_fd, lam, rtol=0, atol=1e-12 * np.abs(lam).max())
 
 
-def test_forward_dynamics_without_contacts(m):
+@contract(HOOK)
+def test_forward_dynamics_without_contacts(morphology_model):
+    m = morphology_model
     for q, qd, tau in _states(m, 6, 5):
         qdd, lam = m.forward_dynamics(q, qd, tau)
         assert lam.shape == (0,)
@@ -154,9 +166,11 @@ def test_forward_dynamics_without_contacts(m):
                                    rtol=1e-10, atol=1e-14)
 
 
-def test_generalized_forces_are_torque_minus_damping(m):
+@contract(HOOK)
+def test_generalized_forces_are_torque_minus_damping(morphology_model):
     """u = B tau - d qd (eq. 4-5): torques act on the actuated joints only; no damping on the
     floating base."""
+    m = morphology_model
     rng = _rng(m, 7)
     qd = _random_qd(m, rng)
     tau = _random_tau(m, rng)
@@ -169,8 +183,10 @@ def test_generalized_forces_are_torque_minus_damping(m):
     np.testing.assert_allclose(m.generalized_forces(np.zeros(m.n), tau), expected, rtol=1e-12)
 
 
-def test_impact_map(m):
+@contract(HOOK)
+def test_impact_map(morphology_model):
     """Plastic impact (eq. 14): J qd+ = 0 and kinetic energy does not increase."""
+    m = morphology_model
     for name, cs in _contact_sets(m).items():
         for q, qdm, _ in _states(m, 8, 10):
             qdp = m.impact(q, qdm, cs)
@@ -199,7 +215,9 @@ def _fd(fun, q, h):
     return np.stack(cols, axis=-1)
 
 
-def test_contact_jacobian_matches_finite_differences(m):
+@contract(HOOK)
+def test_contact_jacobian_matches_finite_differences(morphology_model):
+    m = morphology_model
     cs = tuple(m.contacts)
     for q, _, _ in _states(m, 9, 5):
         J = m.contact_jacobian(q, cs)
@@ -207,8 +225,10 @@ def test_contact_jacobian_matches_finite_differences(m):
         np.testing.assert_allclose(J, J_fd, rtol=0, atol=1e-8 * max(np.abs(J).max(), 1.0))
 
 
-def test_jdot_qd_matches_finite_differences(m):
+@contract(HOOK)
+def test_jdot_qd_matches_finite_differences(morphology_model):
     """Jdot qd = d/dt (J(q)) qd along q(t) = q + t qd."""
+    m = morphology_model
     cs = tuple(m.contacts)
     h = 1e-7
     for q, qd, _ in _states(m, 10, 5):
@@ -217,7 +237,9 @@ def test_jdot_qd_matches_finite_differences(m):
         np.testing.assert_allclose(jd, dJ @ qd, rtol=0, atol=1e-6 * np.abs(jd).max())
 
 
-def test_static_f_cg_is_minus_potential_gradient(m):
+@contract(HOOK)
+def test_static_f_cg_is_minus_potential_gradient(morphology_model):
+    m = morphology_model
     for q, _, _ in _states(m, 11, 5):
         f = m.f_cg(q, np.zeros(m.n))
         grad = _fd(lambda x: np.atleast_1d(m.potential_energy(x)), q, 1e-6)[0]
@@ -227,8 +249,10 @@ def test_static_f_cg_is_minus_potential_gradient(m):
         assert f[1] == pytest.approx(-m.total_mass * m.params["g"], rel=1e-12)
 
 
-def test_mass_matrix_matches_kinetic_energy_hessian(m):
+@contract(HOOK)
+def test_mass_matrix_matches_kinetic_energy_hessian(morphology_model):
     """M = d^2 T / d qd^2 (eq. A.6), by finite differences of T (T is quadratic in qd)."""
+    m = morphology_model
     q, _, _ = _states(m, 12, 1)[0]
     M = m.mass_matrix(q)
     h = 1.0
@@ -242,7 +266,9 @@ def test_mass_matrix_matches_kinetic_energy_hessian(m):
 
 
 # -- default pose -------------------------------------------------------------------------------
-def test_default_pose_touches_wall(m):
+@contract(HOOK)
+def test_default_pose_touches_wall(morphology_model):
+    m = morphology_model
     q = m.default_pose()
     assert q.shape == (m.n,)
     assert np.all(np.isfinite(q))
@@ -256,7 +282,8 @@ def test_default_pose_touches_wall(m):
 
 
 # -- the CasADi building blocks the backends replay agree with the numeric model ----------------
-def test_symbolic_blocks_agree_with_numeric_model(m):
+@contract(HOOK)
+def test_symbolic_blocks_agree_with_numeric_model(morphology_model):
     """explicit_dynamics, liftoff_residual and impact_residual (CasADi, replayed by backends)
     agree with the numeric model.
 
@@ -265,6 +292,7 @@ def test_symbolic_blocks_agree_with_numeric_model(m):
     by cond * eps ~ 1e-9 relative: the solutions are compared to a tolerance scaled by the
     condition number, and the residuals of eq. 6 + 9 are checked tightly.
     """
+    m = morphology_model
     p = m._p
     eps = np.finfo(float).eps
     for name, cs in _contact_sets(m).items():
@@ -291,3 +319,51 @@ def test_symbolic_blocks_agree_with_numeric_model(m):
             Lam = np.linalg.lstsq(J.T, M @ (qdp - qd), rcond=None)[0]
             r = np.asarray(imp(q, qd, qdp, Lam, p)).ravel()
             assert np.abs(r).max() < 1e-10 * np.abs(M @ qd).max(), name
+
+
+@contract(HOOK)
+def test_f_cg_matches_euler_lagrange_by_finite_differences(morphology_model):
+    """f_cg = dT/dq - dV/dq - (d/dt M(q)) qd (eq. A.7 at qdd = 0), every term by central
+    differences of the numeric T, V and M: checks the Coriolis and centrifugal terms too."""
+    m = morphology_model
+    h = 1e-6
+    for q, qd, _ in _states(m, 14, 5):
+        dT = _fd(lambda x, qd=qd: np.atleast_1d(m.kinetic_energy(x, qd)), q, h)[0]
+        dV = _fd(lambda x: np.atleast_1d(m.potential_energy(x)), q, h)[0]
+        dM = (m.mass_matrix(q + h * qd) - m.mass_matrix(q - h * qd)) / (2 * h)
+        expected = dT - dV - dM @ qd
+        f = m.f_cg(q, qd)
+        np.testing.assert_allclose(f, expected, rtol=0, atol=1e-6 * np.abs(f).max())
+
+
+@contract(HOOK)
+def test_dynamics_derivatives_match_finite_differences(morphology_model):
+    """The derivatives the solver uses (CasADi AD of the contact dynamics of eq. 10, in flight
+    and with every contact set) agree with central differences of the same function."""
+    import casadi as ca
+
+    m = morphology_model
+    sym, n, na = m.sym, m.n, len(m.actuated)
+    sets = {"flight": (), **_contact_sets(m)}
+    for name, cs in sets.items():
+        f = sym.explicit_dynamics(cs)
+        z = ca.SX.sym("z", 2 * n + na)
+        xdot = ca.vertcat(*f(z[:n], z[n:2 * n], z[2 * n:], m._p))
+        fz = ca.Function("fz", [z], [xdot])
+        jz = ca.Function("jz", [z], [ca.jacobian(xdot, z)])
+        for q, qd, tau in _states(m, 15, 3):
+            z0 = np.concatenate([q, qd, tau])
+            J = np.asarray(jz(z0))
+            h = H_REL * np.maximum(np.abs(z0), 1e-2)
+            J_fd = np.empty_like(J)
+            for i in range(z0.size):
+                e = np.zeros_like(z0)
+                e[i] = h[i]
+                J_fd[:, i] = (np.asarray(fz(z0 + e)).ravel()
+                              - np.asarray(fz(z0 - e)).ravel()) / (2 * h[i])
+            scale = np.abs(J).max(axis=1, keepdims=True) + 1e-300
+            err = np.abs(J - J_fd) / scale
+            assert err.max() < 1e-4, f"{name}: AD vs FD relative error {err.max():.2e}"
+
+
+__all__ += [k for k in list(globals()) if k.startswith("test_")]
