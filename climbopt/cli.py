@@ -49,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--specs", type=Path, default=Path("runs"), help="folder of the specs")
     rp.add_argument("--jobs", type=int, default=None, help="parallel workers for the sweeps")
     rp.add_argument("--no-track", action="store_true", help="do not log to MLflow")
+    from climbopt.compare import add_parser as _compare
+
+    _compare(sub)
     v = sub.add_parser("validate", help="validate a spec and print it resolved")
     _spec_args(v)
     try:
@@ -97,6 +100,10 @@ def main(argv=None) -> int:
 
             print(json.dumps(load_spec(args.spec, args.overrides).to_dict(), indent=2))
             return 0
+        if args.command == "compare":
+            from climbopt.compare import main_compare
+
+            return main_compare(args)
         if args.command == "run":
             return _run(args)
         if args.command == "sweep":

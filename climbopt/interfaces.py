@@ -96,6 +96,12 @@ class Transcription(ABC):
     def __init__(self, options: Any = None):
         self.options = options if options is not None else self.Options()
 
+    @classmethod
+    def supported_backends(cls, options: Any = None) -> tuple[str, ...] | None:
+        """Backends this transcription runs on with ``options`` (``None``: every backend);
+        spec validation checks the pair with it. Default: the class attribute ``backends``."""
+        return cls.backends
+
     @abstractmethod
     def transcribe(self, ocp: Any, bk: Backend) -> Any:
         """Declare variables and constraints on ``bk``; return the Discretization."""

@@ -248,8 +248,9 @@ def validate(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
     o_name, _, o_opts = _plugin_section(data, "objective", "objective", "cot")
     t_name, tcls, t_opts = _plugin_section(data, "transcription", "transcription", "collocation")
     b_name, _, b_opts = _plugin_section(data, "backend", "backend", "casadi")
-    if tcls.backends is not None and b_name not in tcls.backends:
-        pairs = ", ".join(f"{t_name} x {b}" for b in tcls.backends)
+    allowed = tcls.supported_backends(t_opts)
+    if allowed is not None and b_name not in allowed:
+        pairs = ", ".join(f"{t_name} x {b}" for b in allowed)
         raise SpecError("backend.name", f"transcription {t_name!r} does not run on backend "
                         f"{b_name!r}; supported pairs: {pairs}")
 
