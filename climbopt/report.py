@@ -50,6 +50,8 @@ def report(out: Path, specs_dir: Path = Path("runs"), jobs: int | None = None,
 
     _specs(specs_dir)
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise SpecError("--out", f"{str(out)!r} exists and is not a folder")
     if (out / "report.md").exists():
         raise SpecError("--out", f"{str(out)!r} already holds a report; choose another folder")
     name = ["experiment.name=report"]

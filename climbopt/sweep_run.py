@@ -42,13 +42,34 @@ def default_sweep_out(spec) -> Path:
     return Path("runs") / "out" / spec.experiment.name / f"sweep-{stamp}"
 
 
-def check_sweep_out(out: Path) -> Path:
+def check_sweep_out(out: Path, resume: bool = False) -> Path:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise SpecError("--out", f"{str(out)!r} exists and is not a folder")
-    if (out / "sweep.csv").exists():
-        raise SpecError("--out", f"{str(out)!r} already holds a sweep; choose another folder")
+    if not resume and (out / "sweep.json").exists():
+        raise SpecError("--out", f"{str(out)!r} already holds a sweep; choose another folder, "
+                        "or pass --resume to finish it")
     return out
+
+
+def finished_points(out: Path) -> dict[str, tuple[Path, dict[str, Any]]]:
+    """Points of an earlier sweep in ``out`` that ended with a status (not failed or killed),
+    keyed by the hash of their resolved spec (CONVENTIONS.md: resume)."""
+    found: dict[str, tuple[Path, dict[str, Any]]] = {}
+    if not (out / "sweep.json").exists():
+        return found
+    for pt in json.loads((out / "sweep.json").read_text()).get("points", []):
+        folder = out / pt.get("folder", f"point-{pt['index']:04d}")
+        f = folder / "summary.json"
+        if not f.exists():
+            continue
+        try:
+            s = json.loads(f.read_text())
+        except json.JSONDecodeError:
+            continue
+        if s.get("status") not in (None, "failed", "killed") and s.get("complete"):
+            found[pt["spec_hash"]] = (folder, s)
+    return found
 
 
 class _Progress:
@@ -68,16 +89,31 @@ class _Progress:
 
 
 def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool = True,
-              executor=None) -> tuple[list[dict[str, Any]], Path]:
-    """Run every point; returns the rows of sweep.csv and the sweep folder."""
-    out = check_sweep_out(out)
+              executor=None, resume: bool = False,
+              point_fn=solve_point) -> tuple[list[dict[str, Any]], Path]:
+    """Run every point; returns the rows of sweep.csv and the sweep folder.
+
+    ``resume``: points of an earlier sweep in ``out`` that ended with a status are recognised by
+    the hash of their resolved spec and not solved again. A worker that dies (killed, OOM,
+    segfault) breaks loky's pool and every point in flight with it: those points are submitted
+    once more on a fresh pool, and a point in flight at a second worker death is recorded
+    ``killed`` with the reason. ``point_fn(spec, folder, warm_folder) -> summary`` runs a point
+    in the worker (default :func:`solve_point`).
+    """
+    out = check_sweep_out(out, resume)
+    done_before = finished_points(out) if resume else {}
     out.mkdir(parents=True, exist_ok=True)
     base = plan.points[0].spec
+    folders = {p.index: out / f"point-{p.index:04d}-{p.spec.hash()[:8]}" for p in plan.points}
+    for p in plan.points:
+        if p.spec.hash() in done_before:
+            folders[p.index] = done_before[p.spec.hash()][0]
     (out / "sweep.json").write_text(json.dumps(_jsonable({
         "axes": plan.axes, "mode": plan.mode, "continuation": plan.continuation,
         "metric": plan.metric, "spec": base.to_dict(),
         "points": [{"index": p.index, "values": p.values, "chain": p.chain,
-                    "warm_from": p.warm_from, "spec_hash": p.spec.hash()} for p in plan.points],
+                    "warm_from": p.warm_from, "spec_hash": p.spec.hash(),
+                    "folder": folders[p.index].name} for p in plan.points],
     }), indent=2))
     parent = None
     if track:
@@ -90,7 +126,8 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
                            "sweep.mode": plan.mode, "sweep.continuation": plan.continuation})
     ex = executor or LocalExecutor(jobs)
     summaries: dict[int, dict[str, Any]] = {}
-    folders = {p.index: out / f"point-{p.index:04d}" for p in plan.points}
+    deaths: dict[int, int] = {}
+    resumed: set[int] = set()
     by_index = {p.index: p for p in plan.points}
     children: dict[int, list[Point]] = {}
     for p in plan.points:
@@ -107,42 +144,93 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
             i = by_index[i].warm_from
         return None
 
+    pool = {"ex": ex, "generation": 0}
+    generation: dict[Any, int] = {}
+    suspects: list[Point] = []  # in flight when a worker died: re-run one at a time, alone
+    quarantine: dict[str, Any] = {"pool": None, "busy": False}
+
     def submit(p: Point) -> None:
-        fut = ex.submit(solve_point, p.spec, str(folders[p.index]), warm_source(p))
+        if p.spec.hash() in done_before:  # resumed: finished in an earlier sweep
+            finish(p, done_before[p.spec.hash()][1], log=False)
+            resumed.add(p.index)
+            return
+        _set_aside(folders[p.index])
+        fut = pool["ex"].submit(point_fn, p.spec, str(folders[p.index]), warm_source(p))
         running[fut] = p
+        generation[fut] = pool["generation"]
+
+    def next_suspect() -> None:
+        """A suspect runs alone in a one-process pool of its own, so that a second death
+        names the point that causes it and nobody else."""
+        if quarantine["busy"] or not suspects:
+            return
+        p = suspects.pop(0)
+        if quarantine["pool"] is None:
+            quarantine["pool"] = _quarantine_pool()
+        _set_aside(folders[p.index])
+        fut = quarantine["pool"].submit(point_fn, p.spec, str(folders[p.index]),
+                                        warm_source(p))
+        running[fut] = p
+        generation[fut] = -1
+        quarantine["busy"] = True
+
+    def finish(p: Point, summary: dict[str, Any], log: bool = True) -> None:
+        summaries[p.index] = summary
+        progress.update(p, summary)
+        if log:
+            _log_child(parent, p, summary, folders[p.index])
+        for c in children.get(p.index, []):
+            submit(c)
 
     interrupted = False
     try:
+        from concurrent.futures import FIRST_COMPLETED, wait
+
         for p in plan.points:
             if p.warm_from is None:
                 submit(p)
-        from concurrent.futures import FIRST_COMPLETED, wait
-
         while running:
             done, _ = wait(list(running), return_when=FIRST_COMPLETED)
             for fut in sorted(done, key=lambda f: running[f].index):
                 p = running.pop(fut)
-                summaries[p.index] = _result(fut, p, folders[p.index])
-                progress.update(p, summaries[p.index])
-                _log_child(parent, p, summaries[p.index], folders[p.index])
-                for c in children.get(p.index, []):
-                    submit(c)
+                gen = generation.pop(fut)
+                if gen == -1:
+                    quarantine["busy"] = False
+                exc = fut.exception()
+                if exc is not None and is_worker_death(exc):
+                    deaths[p.index] = deaths.get(p.index, 0) + 1
+                    if gen == -1:
+                        quarantine["pool"].shutdown(wait=False)
+                        quarantine["pool"] = None
+                    elif executor is None and gen == pool["generation"]:
+                        pool["ex"] = LocalExecutor(jobs)  # loky gives a fresh pool
+                        pool["generation"] += 1
+                    if deaths[p.index] < 2:
+                        suspects.append(p)
+                        next_suspect()
+                        continue
+                finish(p, _result(fut, p, folders[p.index], deaths.get(p.index, 0)))
+                next_suspect()
     except KeyboardInterrupt:
         interrupted = True
-        ex.shutdown(cancel=True)
+        pool["ex"].shutdown(cancel=True)
     finally:
         if executor is None and not interrupted:
-            ex.shutdown()
+            pool["ex"].shutdown()
+        if quarantine["pool"] is not None:
+            quarantine["pool"].shutdown(wait=not interrupted, cancel_futures=True)
     for p in plan.points:  # points that never ran (interrupted) are recorded as killed
         if p.index not in summaries:
             summaries[p.index] = _recorded(folders[p.index], "killed", "sweep interrupted")
             _log_child(parent, p, summaries[p.index], folders[p.index])
-    rows = [_row(p, summaries[p.index], folders[p.index]) for p in plan.points]
+    rows = [_row(p, summaries[p.index], folders[p.index], p.index in resumed,
+                 deaths.get(p.index, 0)) for p in plan.points]
     _write(out, plan, rows)
     if parent is not None:
         from climbopt.tracking import MLFLOW_STATUS
 
         counts = _counts(rows)
+        counts["resumed"] = len(resumed)
         parent.log(metrics={f"n_{k}": float(v) for k, v in counts.items()},
                    tags={"status": "killed" if interrupted else "complete"})
         parent.c.log_artifact(parent.run_id, str(out / "sweep.csv"))
@@ -154,6 +242,22 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
     return rows, out
 
 
+def _quarantine_pool():
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+
+
+def _set_aside(folder: Path) -> None:
+    """An unfinished earlier attempt (failed, killed) is kept as ``<folder>.attempt-K``."""
+    if (folder / "summary.json").exists():
+        k = 1
+        while folder.with_name(f"{folder.name}.attempt-{k}").exists():
+            k += 1
+        folder.rename(folder.with_name(f"{folder.name}.attempt-{k}"))
+
+
 def _recorded(folder: Path, status: str, message: str) -> dict[str, Any]:
     """A summary for a point whose worker died or never ran."""
     s = {"status": status, "success": False, "complete": False, "message": message}
@@ -163,12 +267,13 @@ def _recorded(folder: Path, status: str, message: str) -> dict[str, Any]:
     return s
 
 
-def _result(fut, p: Point, folder: Path) -> dict[str, Any]:
+def _result(fut, p: Point, folder: Path, deaths: int = 0) -> dict[str, Any]:
     try:
         return fut.result()
     except BaseException as exc:  # noqa: BLE001 - a point's failure is a result
         status = "killed" if is_worker_death(exc) else "failed"
-        return _recorded(folder, status, f"{type(exc).__name__}: {exc}")
+        why = f"worker died {deaths} times while solving it; " if deaths else ""
+        return _recorded(folder, status, f"{why}{type(exc).__name__}: {exc}")
 
 
 def _log_child(parent, p: Point, s: dict[str, Any], folder: Path) -> None:
@@ -186,9 +291,12 @@ def _log_child(parent, p: Point, s: dict[str, Any], folder: Path) -> None:
     log_summary(child, s, folder, s.get("status", "failed"))
 
 
-def _row(p: Point, s: dict[str, Any], folder: Path) -> dict[str, Any]:
+def _row(p: Point, s: dict[str, Any], folder: Path, resumed: bool = False,
+         deaths: int = 0) -> dict[str, Any]:
     row: dict[str, Any] = {"index": p.index, "chain": p.chain,
-                           "warm_from": "" if p.warm_from is None else p.warm_from}
+                           "warm_from": "" if p.warm_from is None else p.warm_from,
+                           "resumed": resumed, "worker_deaths": deaths,
+                           "spec_hash": p.spec.hash()}
     row.update(p.values)
     for k in COLUMNS[3:-1]:
         row[k] = s.get(k, "")

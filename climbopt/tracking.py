@@ -32,20 +32,44 @@ def _is_local_sqlite(uri: str) -> bool:
     return uri.startswith("sqlite:///")
 
 
+_CLIENTS: dict[str, Any] = {}
+
+
 def client(uri: str | None = None):
-    """An MlflowClient on a created and migrated store."""
+    """An MlflowClient on a created and migrated store (one per URI and process: opening a
+    sqlite store checks its schema, which costs about a second)."""
+    uri = uri or tracking_uri()
+    if uri not in _CLIENTS:
+        _CLIENTS[uri] = _new_client(uri)
+    return _CLIENTS[uri]
+
+
+def _new_client(uri: str):
     import logging
 
     logging.getLogger("alembic").setLevel(logging.WARNING)
     logging.getLogger("mlflow").setLevel(logging.WARNING)
     from mlflow.tracking import MlflowClient
 
-    uri = uri or tracking_uri()
     if _is_local_sqlite(uri):
         Path(uri[len("sqlite:///"):]).parent.mkdir(parents=True, exist_ok=True)
     c = MlflowClient(tracking_uri=uri)
     c.search_experiments(max_results=1)  # creates and migrates the store now
+    if _is_local_sqlite(uri):
+        _wal(Path(uri[len("sqlite:///"):]))
     return c
+
+
+def _wal(db: Path) -> None:
+    """WAL journal mode: readers (the UI) never block the writer (the sweep's parent)."""
+    import sqlite3
+
+    con = sqlite3.connect(db, timeout=30)
+    try:
+        if con.execute("PRAGMA journal_mode").fetchone()[0].lower() != "wal":
+            con.execute("PRAGMA journal_mode=WAL")
+    finally:
+        con.close()
 
 
 def experiment_id(c, name: str) -> str:
