@@ -44,6 +44,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--jobs", type=int, default=None, help="parallel workers (default: all "
                     "cores)")
     sw.add_argument("--no-track", action="store_true", help="do not log to MLflow")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS|local",
+                    help="run the points on a Dask cluster (tcp://host:8786; with --jobs N, wait "
+                    "for N workers), or 'local' for a LocalCluster of --jobs worker processes "
+                    "(docs/cluster.md)")
+    sw.add_argument("--resume", action="store_true", help="finish the sweep in --out: points "
+                    "that ended with a status are not solved again")
     rp = sub.add_parser("report", help="regenerate the paper's figures and Table III")
     rp.add_argument("--out", type=Path, default=Path("runs/out/report"), help="report folder")
     rp.add_argument("--specs", type=Path, default=Path("runs"), help="folder of the specs")
@@ -60,6 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
         _birds = None
     if _birds is not None:
         _birds(sub)
+    from climbopt.ui import add_parser as _ui
+
+    _ui(sub)
     return ap
 
 
@@ -118,6 +127,10 @@ def main(argv=None) -> int:
             from climbopt.birds.cli import main_birds
 
             return main_birds(args)
+        if args.command == "ui":
+            from climbopt.ui import main_ui
+
+            return main_ui(args)
     except SpecError as exc:
         print(f"climbopt: error: {exc}", file=sys.stderr)
         return 2
@@ -168,15 +181,36 @@ def _sweep(args) -> int:
         raise SpecError("--jobs", f"must be >= 1; got {args.jobs}")
     jobs = args.jobs or default_workers()
     pl = plan(read_toml(args.spec), args.overrides, workers=jobs)
+    if args.resume and args.out is None:
+        raise SpecError("--resume", "needs --out, the folder of the sweep to finish")
     out = check_sweep_out(args.out if args.out is not None else
-                          default_sweep_out(pl.points[0].spec))
+                          default_sweep_out(pl.points[0].spec), args.resume)
+    executor = None
+    if args.scheduler:  # Dask: chains follow the cluster's workers (docs/cluster.md)
+        from climbopt.executor import DaskExecutor
+
+        executor = DaskExecutor(args.scheduler, jobs=args.jobs)
+        jobs = executor.workers
+        out = out.resolve()  # workers write the point folders: one absolute, shared path
+        try:
+            pl = plan(read_toml(args.spec), args.overrides, workers=jobs)
+            for p in pl.points:
+                executor.check_args(p.spec, label=f"sweep point {p.index}")
+        except BaseException:
+            executor.shutdown(cancel=True)
+            raise
     print(f"sweep: {len(pl.points)} points over {', '.join(pl.axes)} ({pl.mode}; "
-          f"continuation {'on' if pl.continuation else 'off'}), {jobs} workers", file=sys.stderr)
+          f"continuation {'on' if pl.continuation else 'off'}), {jobs} workers"
+          + (f" on Dask ({args.scheduler})" if executor else ""), file=sys.stderr)
     try:
-        rows, folder = run_sweep(pl, out, jobs=jobs, track=not args.no_track)
+        rows, folder = run_sweep(pl, out, jobs=jobs, track=not args.no_track,
+                                 resume=args.resume, executor=executor)
     except KeyboardInterrupt:
         print("climbopt: interrupted; unfinished points are recorded as killed", file=sys.stderr)
         return 3
+    finally:
+        if executor is not None:
+            executor.shutdown()
     axes = list(pl.axes)
     print("  ".join(f"{a:>18}" for a in axes) + f"  {'status':>14}  {pl.metric:>10}  iter")
     for r in rows:

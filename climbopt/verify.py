@@ -19,7 +19,7 @@ from climbopt.solution import Solution
 
 
 def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 20,
-               rtol: float = 1e-10, atol: float = 1e-12) -> dict:
+               rtol: float = 1e-8, atol: float = 1e-10) -> dict:
     """Figures of the re-simulation (SI); adds nothing to ``sol`` itself."""
     n = model.n
     act = list(model.sym.act_index)

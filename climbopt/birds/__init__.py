@@ -17,9 +17,15 @@ The format and the outputs are documented in docs/birds.md.
 
 from __future__ import annotations
 
-from climbopt.birds.dataset import TABLE_I, species_info
-from climbopt.birds.kinematics import Jump, analyse, average_gait
-from climbopt.birds.tracks import Track, load_track, load_tracks
+import importlib
 
-__all__ = ["TABLE_I", "species_info", "Jump", "analyse", "average_gait", "Track", "load_track",
-           "load_tracks"]
+_EXPORTS = {"TABLE_I": "dataset", "species_info": "dataset", "Jump": "kinematics",
+            "analyse": "kinematics", "average_gait": "kinematics", "Track": "tracks",
+            "load_track": "tracks", "load_tracks": "tracks"}
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name):  # lazy: `import climbopt.birds.cli` (every command) stays light
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"climbopt.birds.{_EXPORTS[name]}"), name)
+    raise AttributeError(name)

@@ -18,15 +18,13 @@ import math
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from climbopt.birds.dataset import REPORTED
-from climbopt.birds.figures import forces_figure, gait_figure, jump_figure, overlay_figure
-from climbopt.birds.forces import NetForces, inverse_dynamics
-from climbopt.birds.kinematics import Gait, Jump, analyse, average_gait
-from climbopt.birds.tracks import load_tracks
+if TYPE_CHECKING:  # the pipeline (scipy.signal, matplotlib) loads only when `birds` runs
+    from climbopt.birds.forces import NetForces
+    from climbopt.birds.kinematics import Gait, Jump
 from climbopt.errors import SpecError
 
 JUMP_COLUMNS = (
@@ -95,6 +93,8 @@ def _write_csv(path: Path, header, rows) -> None:
 
 
 def _summary(jumps: list[Jump], gait: Gait) -> dict[str, Any]:
+    from climbopt.birds.dataset import REPORTED
+
     fastest = max(jumps, key=lambda j: j.mean_velocity)
     return {
         "n_jumps": len(jumps), "species": sorted({j.track.species for j in jumps}),
@@ -137,6 +137,10 @@ def _load_overlay(run_dir: Path):
 
 
 def main_birds(args) -> int:
+    from climbopt.birds.forces import inverse_dynamics
+    from climbopt.birds.kinematics import analyse, average_gait
+    from climbopt.birds.tracks import load_tracks
+
     _validate_args(args)
     tracks = load_tracks(args.tracks)
     jumps = [analyse(t, args.sg_window, args.sg_order) for t in tracks]
@@ -173,6 +177,8 @@ def main_birds(args) -> int:
 
 
 def _write_results(out: Path, jumps, forces, gait: Gait, sol, args) -> dict[str, Any]:
+    from climbopt.birds.figures import forces_figure, gait_figure, jump_figure, overlay_figure
+
     rows = [jump_row(j, f) for j, f in zip(jumps, forces)]
     _write_csv(out / "jumps.csv", JUMP_COLUMNS, [[r[c] for c in JUMP_COLUMNS] for r in rows])
     keys = ("x_n", "y_n", "phi_deg", "foot_contact", "tail_contact")

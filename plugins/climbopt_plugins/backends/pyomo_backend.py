@@ -39,16 +39,32 @@ from climbopt.backend_result import BackendResult
 from climbopt.interfaces import Backend
 from climbopt.pyomo_setup import ensure_env
 from climbopt.status import from_ipopt
-
-ensure_env()  # PYOMO_CONFIG_DIR before pyomo is imported
-
-import pyomo.environ as pyo  # noqa: E402
-
 from climbopt_plugins.backends.sx_replay import Algebra, replay  # noqa: E402
 
+
+class _Pyomo:
+    """``pyomo.environ``, imported on first use (it costs about a second, which every command
+    would otherwise pay when the registry loads this plugin), after PYOMO_CONFIG_DIR is set."""
+
+    def __getattr__(self, name):
+        ensure_env()  # PYOMO_CONFIG_DIR before pyomo is imported
+        import pyomo.environ
+
+        return getattr(pyomo.environ, name)
+
+
+pyo = _Pyomo()
+_ALGEBRA: list[Algebra] = []
+
+
+def _algebra() -> Algebra:
+    if not _ALGEBRA:
+        _ALGEBRA.append(Algebra(pyo.sin, pyo.cos, pyo.tan, pyo.exp, pyo.log, pyo.sqrt, pyo.tanh,
+                                pyo.atan, pyo.asin, pyo.acos, abs))
+    return _ALGEBRA[0]
+
+
 DEFAULT_IPOPT = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_level": 5}
-PYOMO = Algebra(pyo.sin, pyo.cos, pyo.tan, pyo.exp, pyo.log, pyo.sqrt, pyo.tanh, pyo.atan,
-                pyo.asin, pyo.acos, abs)
 INSTALL = ("the pyomo backend needs cyipopt with PyNumero's ASL library, or an ipopt executable "
            "on PATH. Install (docs/backends.md): apt-get install -y libamplsolver-dev (root); "
            ".venv/bin/pip install 'cyipopt-wheels==1.7.0.dev0' packaging scipy; "
@@ -255,7 +271,7 @@ class PyomoBackend(Backend):
     def apply(self, fn, *args):
         import casadi as ca
 
-        outs = replay(fn, args, PYOMO, cse=self._cse)
+        outs = replay(fn, args, _algebra(), cse=self._cse)
         vecs = []
         for i, nz in enumerate(outs):
             sp = fn.sparsity_out(i)
