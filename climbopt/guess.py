@@ -5,6 +5,8 @@
   slacks and contact forces zero; equal steps h in every phase.
 - ``hold``: the push holds the start pose, the flight moves linearly to the final pose, the
   landing holds it.
+- ``linear``: the body moves along a straight line at constant speed from the start pose to the
+  final pose over the whole stride, joints held (velocities constant; the rest as ``default``).
 """
 
 from __future__ import annotations
@@ -41,7 +43,14 @@ def _hold(disc, iph, frac):
     return q0, np.zeros_like(q0)
 
 
-STRATEGIES = {"default": _smooth, "hold": _hold}
+def _linear(disc, iph, frac):
+    ocp = disc.ocp
+    s = _frac(disc, iph, frac)
+    q0, q1 = ocp.qi(ocp.q_start), ocp.qi(ocp.q_end)
+    return q0 + (q1 - q0) * s, (q1 - q0) / ocp.dt
+
+
+STRATEGIES = {"default": _smooth, "hold": _hold, "linear": _linear}
 
 
 def apply_guess(strategy: str, disc: Discretization, bk) -> None:

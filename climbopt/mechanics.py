@@ -11,12 +11,20 @@ parameters p as a symbolic input:
 
 The NLP building blocks (implicit dynamics with contacts, eq. 6 + 9; plastic impact, eq. 12-14;
 lift-off) are CasADi Functions of these, replayed by every backend through ``apply``.
+
+The derived expressions (T, V, total mass, M, f_cg, J, Jdot qd) are cached on disk as one
+serialised CasADi Function of (q, qd, p), keyed by a hash of the morphology's declaration, the
+climbopt version and the CasADi version, in ``$CLIMBOPT_CACHE_DIR`` (default
+``~/.cache/climbopt``; ``off`` disables it). A hit rebuilds the same attributes by calling the
+loaded Function on fresh symbols; ``DERIVATIONS`` counts the derivations done in this process.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -24,6 +32,58 @@ import casadi as ca
 from climbopt.interfaces import Morphology
 
 _CACHE: dict[tuple, SymbolicModel] = {}
+DERIVATIONS = 0  # symbolic derivations done in this process (disk-cache hits do not count)
+_DERIVED = ("T", "V", "total_mass", "M", "f_cg", "J", "Jdqd")
+
+
+def cache_dir() -> Path | None:
+    """The disk cache folder (``$CLIMBOPT_CACHE_DIR``, default ``~/.cache/climbopt``), or None
+    when the variable is ``off``."""
+    v = os.environ.get("CLIMBOPT_CACHE_DIR", "")
+    if v.lower() in ("off", "0", "false", "no"):
+        return None
+    return Path(v) if v else Path.home() / ".cache" / "climbopt"
+
+
+def _declaration_key(morph: Morphology, decl) -> str:
+    from climbopt import __version__
+
+    text = "|".join([morph.name, type(morph).__module__, type(morph).__qualname__,
+                     str(tuple(morph.coordinates)), str(tuple(morph.params)), repr(decl),
+                     __version__, ca.__version__])
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _cache_file(sm: SymbolicModel) -> Path | None:
+    d = cache_dir()
+    return None if d is None else d / f"model-{sm.name}-{sm.declaration_key}.casadi"
+
+
+def _cache_load(sm: SymbolicModel) -> dict[str, Any] | None:
+    f = _cache_file(sm)
+    if f is None or not f.is_file():
+        return None
+    try:
+        fn = ca.Function.deserialize(f.read_text())
+        out = fn(sm.q, sm.qd, sm.p)
+    except Exception:  # a corrupt or foreign file: derive again (and overwrite it)
+        return None
+    return dict(zip(_DERIVED, out))
+
+
+def _cache_store(sm: SymbolicModel) -> None:
+    f = _cache_file(sm)
+    if f is None:
+        return
+    try:
+        fn = ca.Function("derived", [sm.q, sm.qd, sm.p], [getattr(sm, k) for k in _DERIVED],
+                         ["q", "qd", "p"], list(_DERIVED))
+        f.parent.mkdir(parents=True, exist_ok=True)
+        tmp = f.with_name(f"{f.name}.{os.getpid()}.tmp")
+        tmp.write_text(fn.serialize())
+        os.replace(tmp, f)
+    except OSError:  # a read-only cache folder only costs the next process a derivation
+        pass
 
 
 def _rot(a):
@@ -71,24 +131,33 @@ class SymbolicModel:
             frames[j.child.name] = (_apply_frame(po, pa, j.at), pa + q[3 + i])
             self.bodies.append(j.child)
         self.frames = frames
-        # Energies (eq. A.1-A.2); g is the parameter "g".
-        g = pd["g"]
-        T = 0
-        V = 0
-        mass = 0
-        for b in self.bodies:
-            o, a = frames[b.name]
-            c = ca.vertcat(*_apply_frame(o, a, b.com))
-            v = ca.jtimes(c, q, qd)
-            w = ca.jtimes(a, q, qd)
-            T += 0.5 * b.mass * ca.dot(v, v) + 0.5 * b.inertia * w**2
-            V += b.mass * g * c[1]
-            mass += b.mass
-        self.T, self.V, self.total_mass = T, V, mass
-        L = T - V
-        dL_dqd = ca.gradient(L, qd)
-        self.M = ca.jacobian(dL_dqd, qd)  # eq. A.6
-        self.f_cg = ca.gradient(L, q) - ca.jacobian(dL_dqd, q) @ qd  # eq. A.7
+        self.declaration_key = _declaration_key(morph, decl)
+        derived = _cache_load(self)
+        self.from_disk_cache = derived is not None
+        if derived is None:
+            global DERIVATIONS
+            DERIVATIONS += 1
+            # Energies (eq. A.1-A.2); g is the parameter "g".
+            g = pd["g"]
+            T = 0
+            V = 0
+            mass = 0
+            for b in self.bodies:
+                o, a = frames[b.name]
+                c = ca.vertcat(*_apply_frame(o, a, b.com))
+                v = ca.jtimes(c, q, qd)
+                w = ca.jtimes(a, q, qd)
+                T += 0.5 * b.mass * ca.dot(v, v) + 0.5 * b.inertia * w**2
+                V += b.mass * g * c[1]
+                mass += b.mass
+            self.T, self.V, self.total_mass = T, V, mass
+            L = T - V
+            dL_dqd = ca.gradient(L, qd)
+            self.M = ca.jacobian(dL_dqd, qd)  # eq. A.6
+            self.f_cg = ca.gradient(L, q) - ca.jacobian(dL_dqd, q) @ qd  # eq. A.7
+        else:
+            for k in ("T", "V", "total_mass", "M", "f_cg"):
+                setattr(self, k, derived[k])
         # Actuation (eq. 4-5)
         self.actuated = tuple(j.name for j in decl.joints if j.actuated)
         self.act_index = tuple(self.coordinates.index(a) for a in self.actuated)
@@ -127,8 +196,12 @@ class SymbolicModel:
             else:
                 raise ValueError(f"contact {c.name!r}: kind must be x, y or angle")
         self.c = ca.vertcat(*cvals)
-        self.J = ca.jacobian(self.c, q)
-        self.Jdqd = ca.jacobian(self.J @ qd, q) @ qd
+        if derived is None:
+            self.J = ca.jacobian(self.c, q)
+            self.Jdqd = ca.jacobian(self.J @ qd, q) @ qd
+            _cache_store(self)
+        else:
+            self.J, self.Jdqd = derived["J"], derived["Jdqd"]
         self.contact_kind = {c.name: c.kind for c in decl.contacts}
         self.groups = {g_: tuple(cs) for g_, cs in decl.groups.items()}
         for gname, cs in self.groups.items():
@@ -272,11 +345,10 @@ class SymbolicModel:
 
 
 def declaration_hash(morph: Morphology) -> str:
-    """A hash of what a morphology declares (used to key caches)."""
-    sm = symbolic_model(morph)
-    text = "|".join([morph.name, str(sm.coordinates), str(sm.param_names),
-                     str(sm.M), str(sm.f_cg), str(sm.u), str(sm.c), str(sm.points)])
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    """A hash of what a morphology declares (used to key caches): its name, class, coordinates,
+    parameter names and declaration (with symbolic parameters), the climbopt and CasADi
+    versions. The same whether the model was derived or loaded from the disk cache."""
+    return symbolic_model(morph).declaration_key[:16]
 
 
 def symbolic_model(morph: Morphology) -> SymbolicModel:

@@ -137,6 +137,9 @@ class SegmentTranscription(Transcription):
         disc.checks.append(Check(tag, kind, phase, expr, lb, ub, list(units)))
 
     def transcribe(self, ocp: OCP, bk: Backend) -> Discretization:
+        stagewise = getattr(bk, "stagewise", None)  # a stage-structured solver (docs/fatrop.md)
+        if stagewise is not None:
+            return stagewise(self, ocp)
         m = ocp.model
         n, nact = m.n, len(m.actuated)
         act = m.sym.act_index

@@ -253,6 +253,10 @@ def validate(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
         pairs = ", ".join(f"{t_name} x {b}" for b in allowed)
         raise SpecError("backend.name", f"transcription {t_name!r} does not run on backend "
                         f"{b_name!r}; supported pairs: {pairs}")
+    if getattr(b_opts, "solver", "ipopt") == "fatrop" and t_name != "collocation":
+        raise SpecError("backend.solver", f"solver 'fatrop' takes the stage-wise NLP that only "
+                        f"transcription 'collocation' presents (docs/fatrop.md); got "
+                        f"{t_name!r}")
 
     it = _table(data, "initial_guess")
     frm = it.pop("from", None)

@@ -1,13 +1,23 @@
 """Backend ``casadi``: the NLP as CasADi SX (model functions expanded in place), solved with
 IPOPT through ``nlpsol``.
 
-Options: ``solver`` ("ipopt") and ``options``, a table passed to IPOPT (``max_iter = 2000``,
+Options: ``solver`` ("ipopt"; "fatrop" solves the stage-wise NLP of docs/fatrop.md) and
+``options``, a table passed to IPOPT (``max_iter = 2000``,
 ``tol``, ...; keys without a dot go to IPOPT, keys with one, e.g. ``"ipopt.tol"`` or
-``"print_time"``, go to nlpsol as they are).
+``"print_time"``, go to nlpsol as they are); ``jit`` (false): compile the NLP's functions
+with the system C compiler (CasADi JIT, ``compiler = "shell"``, ``jit_flags``) - measured in
+docs/speed.md, off by default because it does not pay.
+
+The derivative functions IPOPT needs (gradient, constraint Jacobian, Lagrangian Hessian) are
+derived once per NLP structure and process (keyed by a hash of the serialised f, g function):
+points of a sweep or the guesses of a multi-start that share a structure do not derive them
+again. The solver's own statistics (``t_proc_*``, ``t_wall_*``) are in ``stats``, with
+``nlpsol_seconds`` (solver construction) and ``derivatives_cached``.
 """
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -25,8 +35,14 @@ DEFAULT_IPOPT = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_l
 
 @dataclass(frozen=True)
 class CasadiOptions:
-    solver: Literal["ipopt"] = "ipopt"
+    solver: Literal["ipopt", "fatrop"] = "ipopt"
     options: dict[str, Any] = field(default_factory=dict)
+    jit: bool = False
+    jit_flags: tuple[str, ...] = ("-O1",)
+
+
+_DERIVATIVES: dict[str, dict[str, Any]] = {}  # NLP structure hash -> derivative functions
+_DERIVATIVE_NAMES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l"}
 
 
 def _vec(v, n):
@@ -51,6 +67,12 @@ class CasadiBackend(Backend):
         self._g, self._lbg, self._ubg, self._gtags = [], [], [], []
         self._ng = 0
         self._f = ca.SX(0)
+        # solver = "fatrop": segment transcriptions declare the NLP stage by stage
+        self.stagewise = None
+        if self.options.solver == "fatrop":
+            from climbopt_plugins.backends import fatrop_stages
+
+            self.stagewise = lambda kit, ocp: fatrop_stages.transcribe_stagewise(kit, ocp, self)
 
     # -- verbs ------------------------------------------------------------------------------------
     def parameter(self, name, value):
@@ -108,6 +130,10 @@ class CasadiBackend(Backend):
         return opts
 
     def solve(self, options=None, warm_start=None):
+        if self.options.solver == "fatrop":
+            from climbopt_plugins.backends import fatrop_stages
+
+            return fatrop_stages.solve(self, options, warm_start)
         x = ca.vertcat(*self._x)
         p = ca.vertcat(*self._p)
         g = ca.vertcat(*self._g)
@@ -128,7 +154,21 @@ class CasadiBackend(Backend):
                 opts.setdefault("ipopt.mu_init", 1e-6)
                 opts.setdefault("ipopt.warm_start_bound_push", 1e-9)
                 opts.setdefault("ipopt.warm_start_mult_bound_push", 1e-9)
-        solver = ca.nlpsol("climbopt", "ipopt", nlp, opts)
+        t_build = time.perf_counter()
+        key = None
+        if self.options.jit:
+            opts.update({"jit": True, "compiler": "shell",
+                         "jit_options": {"flags": list(self.options.jit_flags)}})
+        elif "ipopt.hessian_approximation" not in opts:
+            key = hashlib.sha256(ca.Function("nlp", [x, p], [self._f, g]).serialize()
+                                 .encode()).hexdigest()
+        cached = _DERIVATIVES.get(key) if key else None
+        solver = ca.nlpsol("climbopt", "ipopt", nlp, {**opts, **(cached or {})})
+        if key and cached is None:
+            if len(_DERIVATIVES) >= 4:
+                _DERIVATIVES.pop(next(iter(_DERIVATIVES)))
+            _DERIVATIVES[key] = {o: solver.get_function(f) for o, f in _DERIVATIVE_NAMES.items()}
+        nlpsol_seconds = time.perf_counter() - t_build
         t0 = time.perf_counter()
         message = ""
         try:
@@ -156,7 +196,8 @@ class CasadiBackend(Backend):
             objective=float(sol["f"]),
             x=xs, lam_x=_np(sol["lam_x"]), lam_g=_np(sol["lam_g"]),
             n_variables=int(x.numel()), n_constraints=int(g.numel()),
-            stats={k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))},
+            stats={**{k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))},
+                   "nlpsol_seconds": nlpsol_seconds, "derivatives_cached": cached is not None},
             evaluate=evaluate, message=message)
 
 

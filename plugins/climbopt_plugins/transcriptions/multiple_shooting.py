@@ -108,7 +108,7 @@ class MultipleShooting(SegmentTranscription):
                     ctx.impose(qd - y[1], ctx.n, "continuity", ctx.ocp.rate_units,
                                sub=f"/{label}/qd")
                     y = (q, qd)
-                y, stages = explicit_step(ctx, self.tab, y, h_sub)
+                y, stages = explicit_step(ctx, self.tab, y, h_sub, label, sub / S, 1.0 / S)
             for Q, QD, lam, b, c in stages:
                 frac = (sub + c) / S
                 # force bounds at interior points only (PAPER-NOTES): a stage on the segment's

@@ -116,13 +116,20 @@ def implicit_step(ctx, tab: Tableau, y0, h_sub, label: str, frac0: float, dfrac:
     return (q1, qd1), stages
 
 
-def explicit_step(ctx, tab: Tableau, y0, h_sub):
+def explicit_step(ctx, tab: Tableau, y0, h_sub, label: str = "erk", frac0: float = 0.0,
+                  dfrac: float = 0.0):
     """One explicit RK step on xdot = [qd; qdd] of eq. 10; h_sub in internal units.
 
+    The stage states follow explicitly from the step's start; each stage's accelerations and
+    contact forces are NLP variables held by the contact dynamics (eq. 6 + 9, the residual
+    ``liftoff_residual``), so that the NLP never holds the symbolic solve of the KKT system,
+    whose expression (and Hessian) grows too large at the substeps an explicit scheme needs here.
     Returns the end state and the stages [(Q_j, QD_j, lam_j, b_j, c_j)]."""
     q0, qd0 = y0
-    n = ctx.n
-    f = ctx.ocp.model.sym.explicit_dynamics(ctx.phase.contacts)
+    n, nc = ctx.n, ctx.nc
+    res_fn = ctx.ocp.model.sym.liftoff_residual(tuple(ctx.phase.contacts))
+    units = (["N"] * 2 + ["N m"] * (n - 2)
+             + ctx.ocp.contact_units(tuple(ctx.phase.contacts), "rate"))
     Kq, Kqd, stages = [], [], []
     for j in range(tab.stages):
         if j == 0:
@@ -132,10 +139,14 @@ def explicit_step(ctx, tab: Tableau, y0, h_sub):
             dqd = lin(tab.A[j, :j], Kqd)
             Qj = q0 if dq is None else q0 + h_sub * dq
             QDj = qd0 if dqd is None else qd0 + h_sub * dqd
-        xdot, lam = ctx.bk.apply(f, Qj, QDj, ctx.tau, ctx.p)
-        Kq.append(xdot[:n])
-        Kqd.append(xdot[n:])
-        stages.append((Qj, QDj, lam if ctx.nc else None, float(tab.b[j]), float(tab.c[j])))
+        fr = frac0 + dfrac * float(tab.c[j])
+        qdd = ctx.var(f"{label}/s{j + 1}/qdd", n, ("qdd", fr))
+        lam = ctx.var(f"{label}/s{j + 1}/lam", nc, ("lam", fr)) if nc else np.zeros(0)
+        res = ctx.bk.apply(res_fn, Qj, QDj, ctx.tau, qdd, lam, ctx.p)
+        ctx.impose(res, n + nc, "dynamics", units, sub=f"/{label}/{j + 1}")
+        Kq.append(QDj)
+        Kqd.append(qdd)
+        stages.append((Qj, QDj, lam if nc else None, float(tab.b[j]), float(tab.c[j])))
     q1 = q0 + h_sub * lin(tab.b, Kq)
     qd1 = qd0 + h_sub * lin(tab.b, Kqd)
     return (q1, qd1), stages

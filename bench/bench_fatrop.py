@@ -1,0 +1,151 @@
+"""fatrop beside IPOPT on the same climbs (docs/fatrop.md).
+
+For each point: IPOPT cold (from the spec's guess), fatrop cold (same guess), fatrop warm-started
+from IPOPT's optimum and IPOPT warm-started from fatrop's end point (primal point moved by name,
+fatrop_stages.transfer); iterations, seconds (median of --repeat), status, CoT.
+
+    .venv/bin/python bench/bench_fatrop.py --small            # the test fixture (4 segments)
+    .venv/bin/python bench/bench_fatrop.py                    # nominal
+    .venv/bin/python bench/bench_fatrop.py --sweep 0.04,0.05,0.06   # jump heights (m)
+    .venv/bin/python bench/bench_fatrop.py --probe            # the standalone structure probes
+
+``--probe`` runs the small standalone findings: a double integrator and a two-phase toy with a
+free time per phase carried as a state (zero dynamics), an accumulated-time state with a terminal
+constraint, and a jump map as a stage transition, each on IPOPT and fatrop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import casadi as ca
+import numpy as np
+
+SMALL = ["phases.segments=4", "task.jump_height=0.04", "task.stride_time=0.14"]
+
+
+# -- standalone probes ---------------------------------------------------------------------
+def _probe_two_phase(n1=10, n2=10):
+    """x = (pos, vel, h, t); phase 2 has gravity; between them a stage whose control is the
+    new h and whose gap halves the velocity (an explicit impact map)."""
+    xs, lbx, ubx, x0, g, nx, nu, ng = [], [], [], [], [], [], [], []
+    N = n1 + n2 + 1
+    st = []
+    for k in range(N + 1):
+        x = ca.SX.sym(f"x{k}", 4)
+        lo, hi = ([0, 0, 0.01, 0], [0, 0, 0.2, 0]) if k == 0 else ([-np.inf] * 4, [np.inf] * 4)
+        xs.append(x)
+        lbx += lo
+        ubx += hi
+        x0 += [0, 0, 0.05, 0.05 * k]
+        u = None
+        if k < N:
+            u = ca.SX.sym(f"u{k}")
+            xs.append(u)
+            lbx += [0.01 if k == n1 else -1]
+            ubx += [0.2 if k == n1 else 1]
+            x0 += [0.05 if k == n1 else 0]
+        st.append((x, u))
+        nx.append(4)
+        nu.append(0 if u is None else 1)
+    f = 0
+    for k in range(N):
+        x, u = st[k]
+        if k == n1:
+            F = ca.vertcat(x[0], 0.5 * x[1], u, x[3])
+        else:
+            a = u if k < n1 else u - 0.5
+            h = x[2]
+            F = ca.vertcat(x[0] + h * x[1] + 0.5 * h**2 * a, x[1] + h * a, x[2], x[3] + h)
+            f = f + h * u**2
+        g.append(st[k + 1][0] - F)  # gap: x_{k+1} - F(x_k, u_k), coefficient exactly +1
+        ng.append(0)
+    g.append(ca.vertcat(st[N][0][0] - 1, st[N][0][1], st[N][0][3] - 2.0))  # terminal
+    ng.append(3)
+    nlp = {"x": ca.vertcat(*xs), "f": f, "g": ca.vertcat(*g)}
+    args = dict(x0=x0, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
+    return nlp, args, {"N": N, "nx": nx, "nu": nu, "ng": ng}
+
+
+def probe():
+    nlp, args, dims = _probe_two_phase()
+    for solver in ("ipopt", "fatrop"):
+        opts = {"print_time": False}
+        if solver == "fatrop":
+            opts.update(structure_detection="manual", fatrop={"print_level": 0}, **dims)
+        else:
+            opts["ipopt"] = {"print_level": 0, "sb": "yes"}
+        S = ca.nlpsol("probe", solver, nlp, opts)
+        t0 = time.perf_counter()
+        r = S(**args)
+        dt = time.perf_counter() - t0
+        st = S.stats()
+        print(f"two-phase toy  {solver:6s} f={float(r['f']):.12f} iter={st['iter_count']} "
+              f"{dt * 1e3:.1f} ms status={st['return_status']}")
+
+
+# -- the climb ---------------------------------------------------------------------------------
+def _solve(problem, opts, ws=None):
+    sol = problem.solve(dict(opts), warm_start=ws)
+    s = sol.summary
+    return sol, s
+
+
+def point(sets, repeat, spec="runs/nominal.toml"):
+    from climbopt_plugins.backends import fatrop_stages as fs
+
+    from climbopt.problem import Problem
+    from climbopt.spec import load_spec
+
+    pi = Problem(load_spec(spec, sets))
+    pf = Problem(load_spec(spec, sets + ["backend.solver=fatrop"]))
+    rows = {}
+    for label, prob in (("ipopt cold", pi), ("fatrop cold", pf)):
+        secs = []
+        for _ in range(repeat):
+            sol, s = _solve(prob, {"print_level": 0})
+            secs.append(s["solve_seconds"])
+        rows[label] = (s, statistics.median(secs), sol)
+    si = rows["ipopt cold"][2]
+    sf = rows["fatrop cold"][2]
+    x_f = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
+    x_i = fs.transfer(pf.backend, sf.arrays["nlp_x"], pi.backend)
+    for label, prob, ws in (("fatrop warm<-ipopt", pf, {"x": x_f}),
+                            ("ipopt warm<-fatrop", pi, {"x": x_i})):
+        secs = []
+        for _ in range(repeat):
+            sol, s = _solve(prob, {"print_level": 0}, ws)
+            secs.append(s["solve_seconds"])
+        rows[label] = (s, statistics.median(secs), sol)
+    ref = rows["ipopt cold"][0]["cot"]
+    print(f"point {' '.join(sets) or 'nominal'}: {pf.backend._nx} variables (fatrop NLP), "
+          f"{pi.backend._nx} (IPOPT NLP)")
+    print("| run | status | return | iterations | solve s (median) | CoT | rel. diff to IPOPT |")
+    print("|---|---|---|---|---|---|---|")
+    for label, (s, sec, _) in rows.items():
+        print(f"| {label} | {s['status']} | {s['return_status']} | {s['iterations']} | "
+              f"{sec:.3f} | {s['cot']:.10g} | {abs(s['cot'] - ref) / abs(ref):.1e} |")
+    return rows
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--small", action="store_true")
+    ap.add_argument("--probe", action="store_true")
+    ap.add_argument("--sweep", default="", help="comma-separated jump heights (m)")
+    ap.add_argument("--repeat", type=int, default=1)
+    a = ap.parse_args()
+    if a.probe:
+        probe()
+        return
+    if a.sweep:
+        for dy in a.sweep.split(","):
+            point([f"task.jump_height={float(dy)}"], a.repeat)
+        return
+    point(SMALL if a.small else [], a.repeat)
+
+
+if __name__ == "__main__":
+    main()

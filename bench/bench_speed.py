@@ -1,0 +1,283 @@
+"""Speed benchmark: prints Markdown tables (not a test; docs/speed.md has the latest figures).
+
+    .venv/bin/python bench/bench_speed.py [--only nominal,growth,sweep,pairs,multistart]
+        [--repeat 5] [--segments 10,20,40,80] [--jobs N]
+
+- nominal: `climbopt run runs/nominal.toml` process wall time (tracked into a scratch sqlite
+  store, and --no-track), then in-process: build (symbolic model + NLP), solver construction
+  (nlpsol: derivative generation; cold and with the in-process derivative cache), solve,
+  IPOPT iterations, seconds per iteration, the share of solve time in function evaluations
+  (IPOPT's own t_wall_nlp_* over the solve's wall time). Medians with min and max.
+- growth: segments per phase -> variables, iterations, seconds per iteration, ratios.
+- sweep: 16 feasible jump heights (40..66 mm, dt = 0.14 s) serial and on all cores, with and
+  without continuation; parallel efficiency; points whose CoT differs between continuation and
+  cold starts; non-optimal points timed apart; the 1000-point estimate.
+- pairs: bench/bench_pairs.py (every transcription x backend pair, ratios).
+- multistart: every named guess on the nominal problem, in parallel (climbopt.multistart).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SPEC = str(ROOT / "runs" / "nominal.toml")
+EVAL_KEYS = ("t_wall_nlp_f", "t_wall_nlp_g", "t_wall_nlp_grad_f", "t_wall_nlp_jac_g",
+             "t_wall_nlp_hess_l")
+
+
+def machine() -> str:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import casadi
+
+    return (f"machine: nproc {os.cpu_count()}, CPU {cpu}, Python {platform.python_version()}, "
+            f"CasADi {casadi.__version__}")
+
+
+def mmm(v: list[float], fmt: str = "{:.3f}") -> str:
+    if not v:
+        return "-"
+    return (f"{fmt.format(statistics.median(v))} ({fmt.format(min(v))} - "
+            f"{fmt.format(max(v))})")
+
+
+def table(head: list[str], rows: list[list]) -> None:
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for r in rows:
+        print("| " + " | ".join(str(c) for c in r) + " |")
+    print()
+
+
+def _solve(spec, fresh_derivatives: bool = True):
+    from climbopt_plugins.backends import casadi_backend
+
+    from climbopt.problem import Problem
+
+    if fresh_derivatives:
+        casadi_backend._DERIVATIVES.clear()
+    pr = Problem(spec)
+    r = pr.backend.solve({"print_level": 0})
+    return pr, r
+
+
+def eval_share(r) -> float:
+    """Wall time in IPOPT's function evaluations (t_wall_nlp_*) over the solve's wall time
+    (CasADi 3.8 reports no t_proc_total with print_time off)."""
+    tot = r.stats.get("t_wall_total") or r.solve_seconds
+    return sum(r.stats.get(k, 0.0) for k in EVAL_KEYS) / tot if tot else float("nan")
+
+
+# ----------------------------------------------------------------------------------------------
+def bench_nominal(repeat: int) -> None:
+    from climbopt.spec import load_spec
+
+    print("## Nominal (casadi / collocation)\n")
+    exe = str(Path(sys.executable).with_name("climbopt"))
+    wall = {"tracked": [], "no-track": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp}/mlflow.db"}
+        subprocess.run([exe, "run", SPEC, "--out", f"{tmp}/warm"], env=env, cwd=tmp,
+                       capture_output=True)  # creates the store and the disk cache
+        for i in range(repeat):
+            for mode in wall:
+                cmd = [exe, "run", SPEC, "--out", f"{tmp}/{mode}-{i}"]
+                if mode == "no-track":
+                    cmd.append("--no-track")
+                t0 = time.perf_counter()
+                subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, check=False)
+                wall[mode].append(time.perf_counter() - t0)
+    spec = load_spec(SPEC)
+    build, nlpsol, nlpsol_hit, solve, iters, spi, share = [], [], [], [], [], [], []
+    for _ in range(repeat):
+        pr, r = _solve(spec, fresh_derivatives=True)
+        build.append(pr.build_seconds)
+        nlpsol.append(r.stats["nlpsol_seconds"])
+        solve.append(r.solve_seconds)
+        iters.append(r.iterations)
+        spi.append(r.solve_seconds / max(r.iterations, 1))
+        share.append(100 * eval_share(r))
+        _, r2 = _solve(spec, fresh_derivatives=False)
+        nlpsol_hit.append(r2.stats["nlpsol_seconds"])
+    table(["figure", f"median (min - max), {repeat} runs"], [
+        ["`climbopt run` process wall s (tracked, sqlite store)", mmm(wall["tracked"], "{:.2f}")],
+        ["`climbopt run --no-track` process wall s", mmm(wall["no-track"], "{:.2f}")],
+        ["build s (symbolic model + NLP)", mmm(build)],
+        ["solver construction s (nlpsol, derivatives generated)", mmm(nlpsol)],
+        ["solver construction s (derivatives from the in-process cache)", mmm(nlpsol_hit)],
+        ["solve s (IPOPT)", mmm(solve)],
+        ["IPOPT iterations", mmm(iters, "{:.0f}")],
+        ["solve s per iteration", mmm(spi, "{:.4f}")],
+        ["function evaluations, % of solve (t_wall_nlp_* / solve wall)", mmm(share, "{:.1f}")],
+    ])
+    bench_model_cache(repeat)
+
+
+def bench_model_cache(repeat: int) -> None:
+    code = ("import time,sys;t=time.perf_counter();from climbopt import mechanics as m;"
+            "from climbopt.registry import registry;mo=registry().get('morphology','tail')();"
+            "t1=time.perf_counter();sm=m.symbolic_model(mo);t2=time.perf_counter();"
+            "print(t2-t1, m.DERIVATIONS)")
+    res = {"derived (cache off)": [], "loaded from disk": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat + 1):
+            for label, val in (("derived (cache off)", "off"), ("loaded from disk", tmp)):
+                out = subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                     text=True, env={**os.environ, "CLIMBOPT_CACHE_DIR": val})
+                sec, n = out.stdout.split()
+                if i > 0:  # the first round writes the cache file
+                    res[label].append(float(sec) * 1000)
+                    assert (n == "1") == (label != "loaded from disk"), (label, n)
+    print("Symbolic model (tail), per process:\n")
+    table(["model", "ms, median (min - max)"], [[k, mmm(v, "{:.1f}")] for k, v in res.items()])
+
+
+# ----------------------------------------------------------------------------------------------
+def bench_growth(segments: list[int]) -> None:
+    from climbopt.spec import load_spec
+
+    print("## Cost growth with the mesh (nominal, casadi / collocation)\n")
+    rows, prev = [], None
+    for n in segments:
+        spec = load_spec(SPEC, [f"phases.segments={n}"])
+        pr, r = _solve(spec)
+        spi = r.solve_seconds / max(r.iterations, 1)
+        ratio = "-" if prev is None else f"{spi / prev[0]:.2f} (segments x{n / prev[1]:.0f})"
+        rows.append([n, r.n_variables, r.status, r.iterations, f"{pr.build_seconds:.2f}",
+                     f"{r.stats['nlpsol_seconds']:.2f}", f"{r.solve_seconds:.2f}",
+                     f"{spi:.4f}", ratio, f"{100 * eval_share(r):.1f}"])
+        prev = (spi, n)
+    table(["segments/phase", "variables", "status", "iterations", "build s", "nlpsol s",
+           "solve s", "s/iteration", "ratio s/iteration", "eval %"], rows)
+
+
+# ----------------------------------------------------------------------------------------------
+def _sweep(jobs: int, continuation: bool, out: Path):
+    from climbopt.spec import read_toml
+    from climbopt.sweep import plan
+    from climbopt.sweep_run import run_sweep
+
+    data = read_toml(SPEC)
+    dys = [round(0.040 + i * (0.066 - 0.040) / 15, 6) for i in range(16)]
+    data["task"]["stride_time"] = 0.14
+    data["sweep"] = {"task.jump_height": dys, "continuation": continuation}
+    pl = plan(data, workers=jobs)
+    t0 = time.perf_counter()
+    import contextlib
+    import io
+
+    with contextlib.redirect_stderr(io.StringIO()):
+        rows, _ = run_sweep(pl, out, jobs=jobs, track=False)
+    return time.perf_counter() - t0, rows
+
+
+def bench_sweep(jobs: int) -> None:
+    print(f"## 16-point jump-height sweep (dy 40 -> 66 mm, dt = 0.14 s), {jobs} cores\n")
+    res = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for cont in (False, True):
+            for j in (1, jobs):
+                res[(cont, j)] = _sweep(j, cont, Path(tmp) / f"s-{int(cont)}-{j}")
+    rows = []
+    for (cont, j), (sec, rs) in res.items():
+        ok = [r for r in rs if r["status"] == "optimal"]
+        bad = [r for r in rs if r["status"] != "optimal"]
+        it = sum(int(r["iterations"] or 0) for r in rs)
+        eff = "-" if j == 1 else f"{100 * res[(cont, 1)][0] / (j * sec):.0f} %"
+        rows.append(["warm (continuation)" if cont else "cold", j, f"{sec:.1f}", it,
+                     f"{sum(float(r['solve_seconds'] or 0) for r in ok):.1f}", eff,
+                     f"{len(bad)} ({sum(float(r['solve_seconds'] or 0) for r in bad):.1f} s)"])
+    table(["starts", "jobs", "total wall s", "total iterations", "solve s (optimal points)",
+           "parallel efficiency", "non-optimal points (solve s)"], rows)
+    cold, warm = res[(False, jobs)][1], res[(True, jobs)][1]
+    it_c = sum(int(r["iterations"] or 0) for r in cold)
+    it_w = sum(int(r["iterations"] or 0) for r in warm)
+    diffs = []
+    for a, b in zip(cold, warm):
+        if a["status"] == b["status"] == "optimal":
+            ca_, cb = float(a["cot"]), float(b["cot"])
+            if abs(ca_ - cb) > 1e-4 * max(abs(ca_), 1e-12):
+                diffs.append((a["task.jump_height"], ca_, cb))
+    print(f"Continuation / cold iterations: {it_w} / {it_c} = {it_w / max(it_c, 1):.2f}.")
+    print(f"Points where continuation and cold starts reach a different CoT (rel. > 1e-4): "
+          f"{len(diffs)} of 16" + ("" if not diffs else ": " + "; ".join(
+              f"dy {dy * 1000:.1f} mm cold {c:.4g} warm {w:.4g} ({100 * (w - c) / c:+.1f} %)"
+              for dy, c, w in diffs)))
+    per_point = res[(True, jobs)][0] / 16
+    print(f"Estimated 1000-point sweep on {jobs} cores at this rate (continuation): "
+          f"{1000 * per_point / 60:.1f} min ({per_point:.2f} s a point).\n")
+
+
+# ----------------------------------------------------------------------------------------------
+def bench_pairs(repeat: int) -> None:
+    print("## Transcription x backend pairs (bench/bench_pairs.py --small)\n")
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_pairs
+
+    print("```")
+    try:
+        bench_pairs.main(["--spec", SPEC, "--small", "--repeat", str(repeat)])
+    except Exception as exc:  # noqa: BLE001 - e.g. pyomo not set up
+        print(f"pairs failed: {type(exc).__name__}: {exc}")
+    print("```\n")
+
+
+def bench_multistart(jobs: int) -> None:
+    from climbopt.guess import STRATEGIES
+    from climbopt.multistart import multistart
+    from climbopt.spec import load_spec
+
+    print("## Multi-start on the nominal problem (every named guess, in parallel)\n")
+    guesses = list(STRATEGIES)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        rows, best = multistart(load_spec(SPEC), guesses, Path(tmp), jobs=jobs)
+        sec = time.perf_counter() - t0
+    table(["guess", "status", "CoT", "iterations", "solve s", "best"],
+          [[r["guess"], r["status"], f"{float(r['cot']):.4g}" if r["cot"] != "" else "-",
+            r["iterations"], f"{float(r['solve_seconds'] or 0):.2f}",
+            "yes" if r["best"] else ""] for r in rows])
+    print(f"{len(guesses)} guesses on {jobs} workers: {sec:.1f} s wall.\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", default="nominal,growth,sweep,pairs,multistart")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--segments", default="10,20,40,80")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    a = ap.parse_args(argv)
+    os.chdir(ROOT)
+    parts = a.only.split(",")
+    print(f"# climbopt speed benchmark\n\n{machine()}; load average at start "
+          f"{os.getloadavg()[0]:.2f}\n")
+    if "nominal" in parts:
+        bench_nominal(a.repeat)
+    if "growth" in parts:
+        bench_growth([int(s) for s in a.segments.split(",")])
+    if "sweep" in parts:
+        bench_sweep(a.jobs)
+    if "pairs" in parts:
+        bench_pairs(min(a.repeat, 3))
+    if "multistart" in parts:
+        bench_multistart(a.jobs)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

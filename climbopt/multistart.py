@@ -1,0 +1,91 @@
+"""Multi-start: one spec solved from several named initial guesses in parallel, best kept.
+
+The nominal climb has several local optima (PAPER-NOTES: different guesses converge to different
+CoT). ``multistart(spec, guesses, out)`` solves ``spec`` once per named strategy of
+:mod:`climbopt.guess` (each through the one run path, untracked, in its own folder
+``out/guess-<name>``), in parallel through :class:`climbopt.executor.LocalExecutor`, writes every
+result to ``out/multistart.csv`` and ``out/multistart.json`` and names the best: the lowest CoT
+among the optimal solves (ties: the order of ``guesses``). Deterministic: which guess wins does
+not depend on which job finishes first.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from climbopt.solution import _jsonable
+
+COLUMNS = ("guess", "status", "success", "cot", "objective", "iterations", "solve_seconds",
+           "build_seconds", "max_violation", "folder", "best")
+
+
+def solve_guess(spec, strategy: str, folder: str) -> dict[str, Any]:
+    """Worker: ``spec`` from the named cold start ``strategy``; returns its summary."""
+    from climbopt.runner import run
+
+    spec = replace(spec, initial_guess=replace(spec.initial_guess, strategy=strategy,
+                                               from_run=None))
+    sol, _ = run(spec, out=Path(folder), track=False, figures=False)
+    return _jsonable(sol.summary)
+
+
+def best_index(rows: list[dict[str, Any]]) -> int | None:
+    """The row with the lowest CoT among the optimal ones (first on ties), or None."""
+    ok = [(r["cot"], i) for i, r in enumerate(rows)
+          if r.get("status") == "optimal" and isinstance(r.get("cot"), (int, float))]
+    return min(ok)[1] if ok else None
+
+
+def multistart(spec, guesses: list[str] | tuple[str, ...], out: Path, jobs: int | None = None,
+               executor=None) -> tuple[list[dict[str, Any]], int | None]:
+    """Solve ``spec`` from every guess; returns the rows (one per guess, in order) and the
+    index of the best (None when no guess reached an optimum)."""
+    from climbopt.executor import LocalExecutor
+    from climbopt.guess import STRATEGIES
+
+    unknown = [g for g in guesses if g not in STRATEGIES]
+    if unknown:
+        from climbopt.errors import SpecError
+
+        raise SpecError("initial_guess.multistart", f"unknown strategies {unknown}; known: "
+                        f"{', '.join(sorted(STRATEGIES))}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ex = executor or LocalExecutor(jobs or min(len(guesses), _cores()))
+    try:
+        futs = [ex.submit(solve_guess, spec, g, str(out / f"guess-{g}")) for g in guesses]
+        summaries = []
+        for f in futs:
+            try:
+                summaries.append(f.result())
+            except Exception as exc:  # noqa: BLE001 - a guess's failure is a result
+                summaries.append({"status": "failed", "success": False,
+                                  "message": f"{type(exc).__name__}: {exc}"})
+    finally:
+        if executor is None:
+            ex.shutdown()
+    rows = []
+    for g, s in zip(guesses, summaries):
+        rows.append({"guess": g, **{k: s.get(k, "") for k in COLUMNS[1:-2]},
+                     "folder": f"guess-{g}", "best": False})
+    best = best_index(rows)
+    if best is not None:
+        rows[best]["best"] = True
+    with open(out / "multistart.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    (out / "multistart.json").write_text(json.dumps(_jsonable(
+        {"guesses": list(guesses), "best": None if best is None else rows[best]["guess"],
+         "rows": rows}), indent=2))
+    return rows, best
+
+
+def _cores() -> int:
+    from climbopt.executor import default_workers
+
+    return default_workers()

@@ -1,0 +1,97 @@
+"""fatrop (casadi backend, ``solver = "fatrop"``) on the stage-wise NLP (docs/fatrop.md).
+
+No timing assertions. fatrop does not converge to tol 1e-8 on the climb (max_iterations); what
+is tested is that the stage structure is accepted and holds the same NLP: warm-started from
+IPOPT's optimum, fatrop stays at the same CoT (1e-6).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from climbopt_plugins.backends import fatrop_stages as fs
+
+from climbopt.errors import SpecError
+from climbopt.problem import Problem
+from climbopt.spec import load_spec, read_toml, validate
+from climbopt.status import from_fatrop
+from climbopt.testing.fixtures import SMALL_SEGMENTS, SMALL_TASK
+
+NOMINAL = "runs/nominal.toml"
+SMALL = [f"phases.segments={SMALL_SEGMENTS}", f"task.jump_height={SMALL_TASK['jump_height']}",
+         f"task.stride_time={SMALL_TASK['stride_time']}"]
+
+
+def _pair(sets):
+    pi = Problem(load_spec(NOMINAL, sets))
+    pf = Problem(load_spec(NOMINAL, sets + ["backend.solver=fatrop"]))
+    return pi, pf
+
+
+@pytest.fixture(scope="module")
+def small():
+    pi, pf = _pair(SMALL)
+    return pi, pf, pi.solve({"print_level": 0})
+
+
+def test_stage_structure_of_small_fixture(small):
+    _, pf, _ = small
+    _px, _pg, nx, nu, ng = pf.backend.stage_layout.structure()
+    segs = 3 * SMALL_SEGMENTS
+    assert len(nx) - 1 == segs + 1  # one stage per segment, one for the impact
+    assert set(nx) == {2 * pf.ocp.model.n + 2}  # (q, qd, h, t) at every stage
+    assert nu[-1] == 0
+    assert sum(nx) + sum(nu) == pf.backend._nx
+    assert sum(ng) + sum(nx) - nx[0] == pf.backend._ng
+
+
+def test_fatrop_solves_small_fixture_warm_from_ipopt(small):
+    pi, pf, si = small
+    assert si.summary["status"] == "optimal"
+    x0 = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
+    sf = pf.solve({"max_iter": 300}, warm_start={"x": x0})
+    assert sf.summary["status"] in ("optimal", "max_iterations"), sf.summary["message"]
+    assert sf.summary["max_violation"] < 1e-6
+    assert sf.summary["cot"] == pytest.approx(si.summary["cot"], rel=1e-6)
+
+
+def test_fatrop_cold_small_fixture_reports_a_status(small):
+    _, pf, _ = small
+    sf = pf.solve({"max_iter": 20})
+    assert sf.summary["status"] in ("optimal", "max_iterations", "failed", "infeasible")
+    assert sf.summary["return_status"].startswith("fatrop:")
+
+
+def test_transfer_round_trip(small):
+    pi, pf, si = small
+    x0 = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
+    back = fs.transfer(pf.backend, x0, pi.backend)
+    np.testing.assert_allclose(back, si.arrays["nlp_x"], rtol=0, atol=1e-14)
+
+
+def test_nominal_warm_from_ipopt_same_cot():
+    pi, pf = _pair([])
+    si = pi.solve({"print_level": 0})
+    x0 = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
+    sf = pf.solve({"max_iter": 300}, warm_start={"x": x0})
+    assert sf.summary["status"] in ("optimal", "max_iterations"), sf.summary["message"]
+    assert sf.summary["max_violation"] < 1e-6
+    assert sf.summary["cot"] == pytest.approx(si.summary["cot"], rel=1e-6)
+
+
+def test_fatrop_rejected_where_it_cannot_take_the_nlp():
+    with pytest.raises(SpecError) as e:
+        load_spec(NOMINAL, ["backend.name=pyomo", "backend.solver=fatrop"])
+    assert e.value.field == "backend.solver"
+    data = read_toml(NOMINAL)
+    data["transcription"] = {"name": "multiple_shooting"}
+    data["backend"]["solver"] = "fatrop"
+    with pytest.raises(SpecError) as e:
+        validate(data)
+    assert e.value.field == "backend.solver"
+
+
+def test_status_mapping():
+    assert from_fatrop("SOLVER_RET_SUCCESS", 0)[0] == "optimal"
+    assert from_fatrop("SOLVER_RET_UNKNOWN", 1)[0] == "max_iterations"
+    assert from_fatrop("SOLVER_RET_UNKNOWN", 3)[0] == "failed"
