@@ -91,3 +91,14 @@ def test_unsupported_pair_exit_code_2(tmp_path):
                     '[backend]\nname = "pyomo"\n')
     assert main(["run", str(spec), "--out", str(tmp_path / "out"), "--no-track"]) == 2
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_explicit_rk_option_small():
+    """Explicit RK4 with lifted stage accelerations (8 substeps, about 1.5 ms) solves and holds
+    its constraints; at this step it is not accurate (docs/backends.md), so only a loose
+    re-simulation bound is asserted."""
+    problem, sol = _solve("multiple_shooting", "casadi",
+                          SMALL + ['transcription.integrator="erk"', "transcription.order=4",
+                                   "transcription.substeps=8"])
+    _check(problem, sol, 1e-2)
