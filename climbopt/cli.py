@@ -37,6 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None, help="run folder (default runs/out/...)")
     r.add_argument("--no-track", action="store_true", help="do not log to MLflow")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--multistart", default=None, metavar="GUESS,GUESS,...",
+                   help="solve from each named initial guess in parallel first, then finish "
+                   "the run warm-started from the best optimum (all guesses logged)")
     sub.add_parser("plugins", help="list the registered plugins")
     sw = sub.add_parser("sweep", help="run a spec's [sweep] in parallel, tracked as one parent")
     _spec_args(sw)
@@ -162,8 +165,14 @@ def _run(args) -> int:
     if args.out is not None:
         check_out(args.out)
     try:
-        sol, folder = run(spec, out=args.out, track=not args.no_track,
-                          figures=not args.no_figures)
+        if args.multistart is not None:
+            from climbopt.multistart import run_multistart
+
+            sol, folder = run_multistart(spec, args.multistart, args.out,
+                                         track=not args.no_track, figures=not args.no_figures)
+        else:
+            sol, folder = run(spec, out=args.out, track=not args.no_track,
+                              figures=not args.no_figures)
     except KeyboardInterrupt:
         print("climbopt: interrupted; the run is recorded as killed", file=sys.stderr)
         return 3

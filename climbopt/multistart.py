@@ -85,6 +85,55 @@ def multistart(spec, guesses: list[str] | tuple[str, ...], out: Path, jobs: int 
     return rows, best
 
 
+def parse_guesses(text: str) -> list[str]:
+    """``"default,hold"`` -> names, each a registered strategy (SpecError otherwise)."""
+    from climbopt.errors import SpecError
+    from climbopt.guess import STRATEGIES
+
+    guesses = [g.strip() for g in str(text).split(",") if g.strip()]
+    if not guesses or len(set(guesses)) != len(guesses):
+        raise SpecError("--multistart", f"needs distinct strategy names, e.g. default,hold; "
+                        f"known: {', '.join(sorted(STRATEGIES))}")
+    unknown = [g for g in guesses if g not in STRATEGIES]
+    if unknown:
+        raise SpecError("--multistart", f"unknown strategies {', '.join(unknown)}; known: "
+                        f"{', '.join(sorted(STRATEGIES))}")
+    return guesses
+
+
+def run_multistart(spec, guesses_text: str, out=None, track: bool = True,
+                   figures: bool = True):
+    """``climbopt run --multistart``: every guess solved (in ``<run>/multistart``), then the run
+    itself, through the one run path, warm-started from the best optimum (cold from the spec's
+    own strategy if no guess reached one). In MLflow the run has one child per guess and
+    ``multistart.csv`` among its artifacts. Returns (Solution, run folder)."""
+    from climbopt.runner import check_out, default_out, log_summary, run
+
+    guesses = parse_guesses(guesses_text)
+    folder = check_out(Path(out) if out is not None else default_out(spec))
+    rows, best = multistart(spec, guesses, folder / "multistart")
+    final = spec
+    if best is not None:
+        warm = str((folder / "multistart" / rows[best]["folder"]).resolve())
+        final = replace(spec, initial_guess=replace(spec.initial_guess, from_run=warm))
+    sol, folder = run(final, out=folder, track=track, figures=figures)
+    sol.summary["multistart"] = [{k: r[k] for k in ("guess", "status", "cot", "iterations",
+                                                    "best")} for r in rows]
+    sol.save(folder)
+    parent = sol.summary.get("mlflow_run_id")
+    if track and parent:
+        from climbopt.tracking import TrackedRun
+
+        for r in rows:
+            gf = folder / "multistart" / r["folder"]
+            f = gf / "summary.json"
+            s = json.loads(f.read_text()) if f.exists() else {"status": r["status"]}
+            child = TrackedRun(spec.experiment.name, run_name=f"{folder.name}/{r['folder']}",
+                               parent_run_id=parent, tags={"climbopt.guess": r["guess"]})
+            log_summary(child, s, gf, s.get("status", "failed"))
+    return sol, folder
+
+
 def _cores() -> int:
     from climbopt.executor import default_workers
 

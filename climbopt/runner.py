@@ -80,6 +80,7 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
         tracked = TrackedRun(spec.experiment.name, run_name=folder.name,
                              parent_run_id=parent_run_id,
                              tags={"climbopt.spec_hash": spec.hash()})
+        base["mlflow_run_id"] = tracked.run_id
     folder.mkdir(parents=True, exist_ok=True)
     sol = None
     problem = None
