@@ -142,13 +142,10 @@ class SegmentTranscription(Transcription):
             return stagewise(self, ocp)
         m = ocp.model
         n, nact = m.n, len(m.actuated)
-        act = m.sym.act_index
         disc = Discretization(ocp)
         p = bk.parameter("p", ocp.p)
         lim = ocp.spec.limits
         tmax = lim.torque_max / ocp.f("N m")
-        pmax = lim.power_max / ocp.f("W")
-        shared = lim.power_limit == "shared"
         total_seg = sum(ph.segments for ph in ocp.phases)
         dt = ocp.dt
 
@@ -177,7 +174,6 @@ class SegmentTranscription(Transcription):
                 qd = self._impact(bk, ocp, disc, iph, ph, q, qd, p)
             nodes = [Node(iph, 0, q, qd)]
             taus = []
-            cx = ocp.contact_units(ph.contacts, "force")
             for k in range(M):
                 tau = record(bk.variable(f"{ph.name}/{k}/tau", nact, -tmax, tmax, 0.0,
                                          f"{ph.name}/{k}/tau"), ("tau", iph, k / M))
@@ -188,33 +184,7 @@ class SegmentTranscription(Transcription):
                 ctx = SegmentContext(self, bk, ocp, disc, iph, ph, k, q, qd, tau, h, p)
                 out = self.segment(ctx)
                 for j, pt in enumerate(out.points):
-                    tagp = f"{ph.name}/{k}/{j}"
-                    ub_s = pmax if not shared else np.inf
-                    sp = record(bk.variable(f"{tagp}/s+", nact, 0.0, ub_s, 0.0, f"{tagp}/s+"),
-                                ("s", iph, (k + pt.frac) / M))
-                    sm = record(bk.variable(f"{tagp}/s-", nact, 0.0, ub_s, 0.0, f"{tagp}/s-"),
-                                ("s", iph, (k + pt.frac) / M))
-                    power = [tau[i] * pt.qd[act[i]] for i in range(nact)]
-                    for i in range(nact):  # eq. 17: s+ - s- = tau_i qd_i
-                        self.impose(bk, disc, sp[i] - sm[i] - power[i], 1,
-                                    f"{tagp}/slack/{m.actuated[i]}", "slack", ph.name, ["W"])
-                    if shared:
-                        self.impose(bk, disc, vsum(sp + sm, nact), 1, f"{tagp}/power", "power",
-                                    ph.name, ["W"], -np.inf, pmax)
-                    else:
-                        disc.checks.append(Check(f"{tagp}/power", "power", ph.name,
-                                                 sp + sm, np.zeros(nact), np.full(nact, pmax),
-                                                 ["W"] * nact))
-                    if pt.lam is not None:
-                        for ic, c in enumerate(ph.contacts):
-                            lo = ocp.force_min.get(c, -np.inf)
-                            hi = ocp.force_max.get(c, np.inf)
-                            if np.isfinite(lo) or np.isfinite(hi):
-                                fu = ocp.f(cx[ic])
-                                self.impose(bk, disc, pt.lam[ic], 1, f"{tagp}/force/{c}",
-                                            "force", ph.name, [cx[ic]], lo / fu, hi / fu)
-                    self._wall(bk, ocp, disc, ph, pt.q, p, tagp)
-                    disc.quad.append(QuadPoint(iph, k, h * pt.weight, pt.q, pt.qd, tau, sp, sm))
+                    self.point_constraints(bk, disc, iph, ph, k, j, pt, tau, h, p)
                 q_prev = q
                 q, qd = node_vars(iph, ph, k + 1)
                 if ph.contacts:
@@ -236,6 +206,46 @@ class SegmentTranscription(Transcription):
         return disc
 
     # -- pieces -----------------------------------------------------------------------------------
+    def point_constraints(self, bk, disc, iph, ph, k, j, pt, tau, h, p):
+        """Everything imposed at one interior point ``pt`` of segment ``k`` (shared by every
+        assembly of the NLP): the slacks of eq. 17 (s+ - s- = tau_i qd_i, s+, s- >= 0), the
+        power limit (per actuator on s+ + s-, or their sum), the contact-force bounds, the wall
+        clearance of the free wall points, and the point's quadrature entry (weight h B_j)."""
+        ocp = disc.ocp
+        m = ocp.model
+        act, nact = m.sym.act_index, len(m.actuated)
+        lim = ocp.spec.limits
+        pmax = lim.power_max / ocp.f("W")
+        shared = lim.power_limit == "shared"
+        M = ph.segments
+        cx = ocp.contact_units(ph.contacts, "force")
+        tagp = f"{ph.name}/{k}/{j}"
+        ub_s = pmax if not shared else np.inf
+        sp = bk.variable(f"{tagp}/s+", nact, 0.0, ub_s, 0.0, f"{tagp}/s+")
+        disc.roles.append((sp, ("s", iph, (k + pt.frac) / M)))
+        sm = bk.variable(f"{tagp}/s-", nact, 0.0, ub_s, 0.0, f"{tagp}/s-")
+        disc.roles.append((sm, ("s", iph, (k + pt.frac) / M)))
+        power = [tau[i] * pt.qd[act[i]] for i in range(nact)]
+        for i in range(nact):  # eq. 17: s+ - s- = tau_i qd_i
+            self.impose(bk, disc, sp[i] - sm[i] - power[i], 1,
+                        f"{tagp}/slack/{m.actuated[i]}", "slack", ph.name, ["W"])
+        if shared:
+            self.impose(bk, disc, vsum(sp + sm, nact), 1, f"{tagp}/power", "power",
+                        ph.name, ["W"], -np.inf, pmax)
+        else:
+            disc.checks.append(Check(f"{tagp}/power", "power", ph.name, sp + sm,
+                                     np.zeros(nact), np.full(nact, pmax), ["W"] * nact))
+        if pt.lam is not None:
+            for ic, c in enumerate(ph.contacts):
+                lo = ocp.force_min.get(c, -np.inf)
+                hi = ocp.force_max.get(c, np.inf)
+                if np.isfinite(lo) or np.isfinite(hi):
+                    fu = ocp.f(cx[ic])
+                    self.impose(bk, disc, pt.lam[ic], 1, f"{tagp}/force/{c}", "force",
+                                ph.name, [cx[ic]], lo / fu, hi / fu)
+        self._wall(bk, ocp, disc, ph, pt.q, p, tagp)
+        disc.quad.append(QuadPoint(iph, k, h * pt.weight, pt.q, pt.qd, tau, sp, sm))
+
     def _wall(self, bk, ocp, disc, ph, q, p, tag):
         if ph.free_wall_points:
             w = ph.free_wall_points

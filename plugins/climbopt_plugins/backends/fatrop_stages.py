@@ -34,7 +34,7 @@ import casadi as ca
 import numpy as np
 
 from climbopt.backend_result import BackendResult
-from climbopt.multiphase import Check, Discretization, Node, QuadPoint, SegmentContext, vsum
+from climbopt.multiphase import Check, Discretization, Node, SegmentContext
 from climbopt.status import from_fatrop
 
 #: fatrop options settable through nlpsol's ``fatrop`` dict (probed on casadi 3.8.2).
@@ -123,13 +123,10 @@ def transcribe_stagewise(kit, ocp, bk) -> Discretization:
     bk.stage_layout = L
     m = ocp.model
     n, nact = m.n, len(m.actuated)
-    act = m.sym.act_index
     disc = Discretization(ocp)
     p = bk.parameter("p", ocp.p)
     lim = ocp.spec.limits
     tmax = lim.torque_max / ocp.f("N m")
-    pmax = lim.power_max / ocp.f("W")
-    shared = lim.power_limit == "shared"
     phases = ocp.phases
     total_seg = sum(ph.segments for ph in phases)
     dt = ocp.dt
@@ -226,7 +223,6 @@ def transcribe_stagewise(kit, ocp, bk) -> Discretization:
         disc.h.append(h_orig[iph])
         nodes = [Node(iph, 0, q, qd)]
         taus = []
-        cx = ocp.contact_units(ph.contacts, "force")
         nxt = phases[iph + 1] if iph + 1 < len(phases) else None
         for k in range(M):
             L.cur = stage
@@ -240,33 +236,7 @@ def transcribe_stagewise(kit, ocp, bk) -> Discretization:
             ctx = SegmentContext(kit, bk, ocp, disc, iph, ph, k, q, qd, tau, h, p)
             out = kit.segment(ctx)
             for j, pt in enumerate(out.points):
-                tagp = f"{ph.name}/{k}/{j}"
-                ub_s = pmax if not shared else np.inf
-                sp = record(bk.variable(f"{tagp}/s+", nact, 0.0, ub_s, 0.0, f"{tagp}/s+"),
-                            ("s", iph, (k + pt.frac) / M))
-                sm = record(bk.variable(f"{tagp}/s-", nact, 0.0, ub_s, 0.0, f"{tagp}/s-"),
-                            ("s", iph, (k + pt.frac) / M))
-                power = [tau[i] * pt.qd[act[i]] for i in range(nact)]
-                for i in range(nact):
-                    imp(bk, disc, sp[i] - sm[i] - power[i], 1, f"{tagp}/slack/{m.actuated[i]}",
-                        "slack", ph.name, ["W"])
-                if shared:
-                    imp(bk, disc, vsum(sp + sm, nact), 1, f"{tagp}/power", "power", ph.name,
-                        ["W"], -np.inf, pmax)
-                else:
-                    disc.checks.append(Check(f"{tagp}/power", "power", ph.name, sp + sm,
-                                             np.zeros(nact), np.full(nact, pmax),
-                                             ["W"] * nact))
-                if pt.lam is not None:
-                    for ic, c in enumerate(ph.contacts):
-                        lo_f = ocp.force_min.get(c, -np.inf)
-                        hi_f = ocp.force_max.get(c, np.inf)
-                        if np.isfinite(lo_f) or np.isfinite(hi_f):
-                            fu = ocp.f(cx[ic])
-                            imp(bk, disc, pt.lam[ic], 1, f"{tagp}/force/{c}", "force", ph.name,
-                                [cx[ic]], lo_f / fu, hi_f / fu)
-                kit._wall(bk, ocp, disc, ph, pt.q, p, tagp)
-                disc.quad.append(QuadPoint(iph, k, h * pt.weight, pt.q, pt.qd, tau, sp, sm))
+                kit.point_constraints(bk, disc, iph, ph, k, j, pt, tau, h, p)
             last = k + 1 == M
             roles = {"h": ("h", iph, 0.0), "tag": f"{ph.name}/{k}", "phase": ph.name}
             names = [f"{ph.name}/{k + 1}/q", f"{ph.name}/{k + 1}/qd", f"{ph.name}/h@{k + 1}",
