@@ -75,12 +75,11 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
             "spec_hash": spec.hash(), "complete": False}
     tracked = None
     if track:
-        from climbopt.tracking import TrackedRun
+        from climbopt.tracking import BackgroundRun
 
-        tracked = TrackedRun(spec.experiment.name, run_name=folder.name,
-                             parent_run_id=parent_run_id,
-                             tags={"climbopt.spec_hash": spec.hash()})
-        base["mlflow_run_id"] = tracked.run_id
+        tracked = BackgroundRun(spec.experiment.name, run_name=folder.name,
+                                parent_run_id=parent_run_id,
+                                tags={"climbopt.spec_hash": spec.hash()})
     folder.mkdir(parents=True, exist_ok=True)
     sol = None
     problem = None
@@ -95,10 +94,14 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
         sol.summary.update(base)
         _verify_and_save(problem, sol, folder, figures)
         sol.summary["complete"] = True
+        if tracked:
+            sol.summary["mlflow_run_id"] = tracked.run_id
         sol.save(folder)
     except KeyboardInterrupt:
         summary = {**base, **(sol.summary if sol else {}), "status": "killed",
                    "success": False, "complete": False, "message": "interrupted (Ctrl-C)"}
+        if tracked:
+            summary["mlflow_run_id"] = tracked.run_id
         _write_summary(folder, summary)
         if tracked:
             log_summary(tracked, summary, folder, "killed")
@@ -107,6 +110,8 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
         summary = {**base, **(sol.summary if sol else {}), "status": "failed", "success": False,
                    "message": f"{type(exc).__name__}: {exc}"}
         (folder / "traceback.txt").write_text(traceback.format_exc())
+        if tracked:
+            summary["mlflow_run_id"] = tracked.run_id
         _write_summary(folder, summary)
         sol = Solution({}, summary)
     if tracked:

@@ -175,3 +175,88 @@ def log_run(experiment: str, params: dict[str, Any], metrics: dict[str, float],
         run.artifacts(Path(artifacts_dir))
     run.end(status)
     return run.run_id
+
+
+def _sidecar_main(conn, experiment, run_name, tags, parent_run_id, uri) -> None:
+    """The tracking process of one run: opens the store (about 2-3 s of imports and schema
+    checks, in parallel with the solve), creates the run, then performs what it is sent."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the solver's; we log "killed"
+    try:
+        run = TrackedRun(experiment, run_name, tags, parent_run_id, uri)
+        conn.send(("ready", run.run_id))
+    except BaseException as exc:  # noqa: BLE001 - reported to the parent
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        return
+    while True:
+        try:
+            verb, args = conn.recv()
+        except EOFError:  # the parent died: nothing marks the run complete
+            run.end("KILLED")
+            return
+        try:
+            getattr(run, verb)(*args)
+            conn.send(("ok", None))
+        except BaseException as exc:  # noqa: BLE001
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        if verb == "end":
+            return
+
+
+class BackgroundRun:
+    """A :class:`TrackedRun` opened in a forked helper process, so that MLflow's import and
+    store checks overlap the build and solve; the same ``log``/``artifacts``/``end`` verbs,
+    each performed in order and confirmed. Falls back to an in-process run where fork is not
+    available."""
+
+    def __init__(self, experiment: str, run_name: str | None = None,
+                 tags: dict[str, str] | None = None, parent_run_id: str | None = None,
+                 uri: str | None = None):
+        import multiprocessing as mp
+
+        uri = uri or tracking_uri()
+        self._run_id: str | None = None
+        self._local: TrackedRun | None = None
+        if "fork" not in mp.get_all_start_methods():
+            self._local = TrackedRun(experiment, run_name, tags, parent_run_id, uri)
+            return
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_sidecar_main, daemon=True,
+                                 args=(child, experiment, run_name, tags, parent_run_id, uri))
+        self._proc.start()
+        child.close()
+
+    def _reply(self):
+        kind, value = self._conn.recv()
+        if kind == "error":
+            raise RuntimeError(f"MLflow tracking failed: {value}")
+        return value
+
+    @property
+    def run_id(self) -> str:
+        if self._local is not None:
+            return self._local.run_id
+        if self._run_id is None:
+            self._run_id = self._reply()
+        return self._run_id
+
+    def _call(self, verb: str, *args) -> None:
+        if self._local is not None:
+            getattr(self._local, verb)(*args)
+            return
+        _ = self.run_id  # the run exists before anything is logged to it
+        self._conn.send((verb, args))
+        self._reply()
+
+    def log(self, params=None, metrics=None, tags=None) -> None:
+        self._call("log", params, metrics, tags)
+
+    def artifacts(self, folder: Path, path: str | None = None) -> None:
+        self._call("artifacts", Path(folder), path)
+
+    def end(self, status: str = "FINISHED") -> None:
+        self._call("end", status)
+        if self._local is None:
+            self._proc.join(30)

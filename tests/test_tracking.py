@@ -184,3 +184,24 @@ def test_same_spec_twice_gives_the_same_cot():
     a = Problem(spec).solve({"print_level": 0}).summary["cot"]
     b = Problem(spec).solve({"print_level": 0}).summary["cot"]
     assert abs(a - b) <= 1e-9 * abs(a)
+
+
+def test_background_run_logs_in_order_and_reports_errors(tmp_path):
+    """The run's tracking process: params, metrics, artifacts and end land in the store."""
+    from climbopt.tracking import BackgroundRun
+
+    uri = f"sqlite:///{tmp_path / 'bg.db'}"
+    run = BackgroundRun("background", run_name="r", tags={"t": "1"}, uri=uri)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "x.txt").write_text("x")
+    run.log({"p": 1}, {"cot": 2.5}, {"status": "optimal"})
+    run.artifacts(tmp_path / "a")
+    run.end("FINISHED")
+    c = client(uri)
+    r = c.get_run(run.run_id)
+    assert r.info.status == "FINISHED" and r.data.metrics["cot"] == 2.5
+    assert r.data.params["p"] == "1" and r.data.tags["t"] == "1"
+    assert [a.path for a in c.list_artifacts(run.run_id)] == ["x.txt"]
+    bad = BackgroundRun("background", uri="nosuchscheme://x")
+    with pytest.raises(RuntimeError, match="MLflow tracking failed"):
+        bad.log({}, {"cot": 1.0}, {})
