@@ -151,9 +151,11 @@ class CasadiBackend(Backend):
                 args["lam_g0"] = np.asarray(warm_start["lam_g"], float)
                 args["lam_x0"] = np.asarray(warm_start["lam_x"], float)
                 opts.setdefault("ipopt.warm_start_init_point", "yes")
-                opts.setdefault("ipopt.mu_init", 1e-6)
-                opts.setdefault("ipopt.warm_start_bound_push", 1e-9)
-                opts.setdefault("ipopt.warm_start_mult_bound_push", 1e-9)
+                # a warm start usually comes from a neighbouring problem (continuation), not
+                # the same optimum: a moderate barrier keeps IPOPT from stalling near bounds
+                opts.setdefault("ipopt.mu_init", 1e-4)
+                opts.setdefault("ipopt.warm_start_bound_push", 1e-6)
+                opts.setdefault("ipopt.warm_start_mult_bound_push", 1e-6)
         t_build = time.perf_counter()
         key = None
         if self.options.jit:
