@@ -1,17 +1,15 @@
 """Speed features: the symbolic model's disk cache, the in-process derivative cache, multi-start
-(best kept, all logged) and the optional JIT. No timing assertions."""
+(best kept, all logged). No timing assertions."""
 
 from __future__ import annotations
 
 import csv
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from climbopt import mechanics
 from climbopt.registry import registry
@@ -85,7 +83,7 @@ def test_derivative_cache_same_result():
     from climbopt.spec import load_spec
 
     spec = load_spec(NOMINAL, ["phases.segments=3", "task.jump_height=0.04",
-                                           "task.stride_time=0.14"])
+                               "task.stride_time=0.14", "backend.derivatives=expanded"])
     casadi_backend._DERIVATIVES.clear()
     a = Problem(spec).backend.solve({"print_level": 0})
     b = Problem(spec).backend.solve({"print_level": 0})
@@ -158,14 +156,3 @@ def test_linear_guess_is_deterministic():
     np.testing.assert_array_equal(x0a, x0b)
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc")
-def test_jit_option_builds(tmp_path):
-    """The jit option compiles and solves a tiny problem (a 1-segment mesh keeps gcc quick)."""
-    from climbopt.problem import Problem
-    from climbopt.spec import load_spec
-
-    spec = load_spec(NOMINAL, ["phases.segments=1", "backend.jit=true",
-                                           "task.jump_height=0.04", "task.stride_time=0.14",
-                                           "backend.options.max_iter=3"])
-    r = Problem(spec).backend.solve({"print_level": 0})
-    assert r.iterations >= 1 and r.status in ("optimal", "max_iterations", "infeasible")

@@ -4,15 +4,20 @@ IPOPT through ``nlpsol``.
 Options: ``solver`` ("ipopt"; "fatrop" solves the stage-wise NLP of docs/fatrop.md) and
 ``options``, a table passed to IPOPT (``max_iter = 2000``,
 ``tol``, ...; keys without a dot go to IPOPT, keys with one, e.g. ``"ipopt.tol"`` or
-``"print_time"``, go to nlpsol as they are); ``jit`` (false): compile the NLP's functions
-with the system C compiler (CasADi JIT, ``compiler = "shell"``, ``jit_flags``) - measured in
-docs/speed.md, off by default because it does not pay.
+``"print_time"``, go to nlpsol as they are).
 
-The derivative functions IPOPT needs (gradient, constraint Jacobian, Lagrangian Hessian) are
-derived once per NLP structure and process (keyed by a hash of the serialised f, g function):
-points of a sweep or the guesses of a multi-start that share a structure do not derive them
-again. The solver's own statistics (``t_proc_*``, ``t_wall_*``) are in ``stats``, with
-``nlpsol_seconds`` (solver construction) and ``derivatives_cached``.
+``derivatives`` says how IPOPT's derivative functions (gradient, constraint Jacobian,
+Lagrangian Hessian) are made:
+
+- ``"blocks"`` (default): from the repeated segments (:mod:`.blocks`): a few small functions
+  derived once per block algorithm, evaluated with ``map``, and compiled to C in the disk
+  cache as ``codegen`` says (:mod:`.codegen`: ``"background"`` default, ``"wait"``, ``"off"``).
+- ``"expanded"``: nlpsol differentiates the whole expanded SX NLP (CasADi's default; slower to
+  build, kept for comparison), reused within a process when the NLP's f and g are the same.
+
+The solver's own statistics (``t_proc_*``, ``t_wall_*``) are in ``stats``, with
+``nlpsol_seconds`` (solver construction, derivatives included), ``derivatives``, and for blocks
+``blocks_compiled`` / ``blocks_vm`` / ``compiling`` (background compiles started).
 """
 
 from __future__ import annotations
@@ -37,8 +42,8 @@ DEFAULT_IPOPT = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_l
 class CasadiOptions:
     solver: Literal["ipopt", "fatrop"] = "ipopt"
     options: dict[str, Any] = field(default_factory=dict)
-    jit: bool = False
-    jit_flags: tuple[str, ...] = ("-O1",)
+    derivatives: Literal["blocks", "expanded"] = "blocks"
+    codegen: Literal["background", "wait", "off"] = "background"
 
 
 _DERIVATIVES: dict[str, dict[str, Any]] = {}  # NLP structure hash -> derivative functions
@@ -157,19 +162,31 @@ class CasadiBackend(Backend):
                 opts.setdefault("ipopt.warm_start_bound_push", 1e-6)
                 opts.setdefault("ipopt.warm_start_mult_bound_push", 1e-6)
         t_build = time.perf_counter()
-        key = None
-        if self.options.jit:
-            opts.update({"jit": True, "compiler": "shell",
-                         "jit_options": {"flags": list(self.options.jit_flags)}})
-        elif "ipopt.hessian_approximation" not in opts:
+        info: dict[str, Any] = {"derivatives": self.options.derivatives}
+        if "ipopt.hessian_approximation" in opts:
+            info["derivatives"] = "quasi-newton"
+            solver = ca.nlpsol("climbopt", "ipopt", nlp, opts)
+        elif self.options.derivatives == "blocks":
+            from climbopt_plugins.backends import blocks, codegen
+
+            gs, cinfo = codegen.lower(blocks.groups(x, p, g, self._gtags),
+                                      self.options.codegen)
+            fns = blocks.assemble(x, p, self._f, gs)
+            info.update(cinfo, block_groups=len(gs))
+            solver = ca.nlpsol("climbopt", "ipopt", fns["nlp"],
+                               {**opts, "calc_lam_p": False, "no_nlp_grad": True,
+                                **{k: fns[k] for k in _DERIVATIVE_NAMES}})
+        else:
             key = hashlib.sha256(ca.Function("nlp", [x, p], [self._f, g]).serialize()
                                  .encode()).hexdigest()
-        cached = _DERIVATIVES.get(key) if key else None
-        solver = ca.nlpsol("climbopt", "ipopt", nlp, {**opts, **(cached or {})})
-        if key and cached is None:
-            if len(_DERIVATIVES) >= 4:
-                _DERIVATIVES.pop(next(iter(_DERIVATIVES)))
-            _DERIVATIVES[key] = {o: solver.get_function(f) for o, f in _DERIVATIVE_NAMES.items()}
+            cached = _DERIVATIVES.get(key)
+            solver = ca.nlpsol("climbopt", "ipopt", nlp, {**opts, **(cached or {})})
+            if cached is None:
+                if len(_DERIVATIVES) >= 4:
+                    _DERIVATIVES.pop(next(iter(_DERIVATIVES)))
+                _DERIVATIVES[key] = {o: solver.get_function(f)
+                                     for o, f in _DERIVATIVE_NAMES.items()}
+            info["derivatives_cached"] = cached is not None
         nlpsol_seconds = time.perf_counter() - t_build
         t0 = time.perf_counter()
         message = ""
@@ -199,7 +216,7 @@ class CasadiBackend(Backend):
             x=xs, lam_x=_np(sol["lam_x"]), lam_g=_np(sol["lam_g"]),
             n_variables=int(x.numel()), n_constraints=int(g.numel()),
             stats={**{k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))},
-                   "nlpsol_seconds": nlpsol_seconds, "derivatives_cached": cached is not None},
+                   "nlpsol_seconds": nlpsol_seconds, **info},
             evaluate=evaluate, message=message)
 
 
