@@ -65,15 +65,31 @@ def table(head: list[str], rows: list[list]) -> None:
 
 
 def _solve(spec, fresh_derivatives: bool = True):
-    from climbopt_plugins.backends import casadi_backend
+    """Build and solve in this process; ``fresh_derivatives`` forgets every derivative function
+    derived earlier in the process (block templates and the expanded-NLP cache)."""
+    from climbopt_plugins.backends import blocks, casadi_backend
 
     from climbopt.problem import Problem
 
     if fresh_derivatives:
         casadi_backend._DERIVATIVES.clear()
+        blocks.TEMPLATES.clear()
     pr = Problem(spec)
     r = pr.backend.solve({"print_level": 0})
     return pr, r
+
+
+def compile_blocks(spec_path: str = SPEC, overrides=()) -> float:
+    """Compile the spec's repeated blocks into the (benchmark's) cache; seconds taken."""
+    from climbopt.spec import load_spec
+
+    os.environ["CLIMBOPT_CODEGEN"] = "wait"
+    try:
+        t0 = time.perf_counter()
+        _solve(load_spec(spec_path, list(overrides) + ["backend.options.max_iter=1"]))
+        return time.perf_counter() - t0
+    finally:
+        del os.environ["CLIMBOPT_CODEGEN"]
 
 
 def eval_share(r) -> float:
@@ -89,42 +105,53 @@ def bench_nominal(repeat: int) -> None:
 
     print("## Nominal (casadi / collocation)\n")
     exe = str(Path(sys.executable).with_name("climbopt"))
-    wall = {"tracked": [], "no-track": []}
+    wall = {"tracked": [], "no-track": [], "tracked, empty cache": []}
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp}/mlflow.db"}
         subprocess.run([exe, "run", SPEC, "--out", f"{tmp}/warm"], env=env, cwd=tmp,
-                       capture_output=True)  # creates the store and the disk cache
+                       capture_output=True)  # creates the store (and starts compiling)
+        compile_blocks()
         for i in range(repeat):
             for mode in wall:
                 cmd = [exe, "run", SPEC, "--out", f"{tmp}/{mode}-{i}"]
+                e = env
                 if mode == "no-track":
                     cmd.append("--no-track")
+                if mode == "tracked, empty cache":  # model derived, blocks on the VM
+                    e = {**env, "CLIMBOPT_CACHE_DIR": f"{tmp}/empty-{i}"}
                 t0 = time.perf_counter()
-                subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, check=False)
+                subprocess.run(cmd, env=e, cwd=tmp, capture_output=True, check=False)
                 wall[mode].append(time.perf_counter() - t0)
-    spec = load_spec(SPEC)
-    build, nlpsol, nlpsol_hit, solve, iters, spi, share = [], [], [], [], [], [], []
-    for _ in range(repeat):
-        pr, r = _solve(spec, fresh_derivatives=True)
-        build.append(pr.build_seconds)
-        nlpsol.append(r.stats["nlpsol_seconds"])
-        solve.append(r.solve_seconds)
-        iters.append(r.iterations)
-        spi.append(r.solve_seconds / max(r.iterations, 1))
-        share.append(100 * eval_share(r))
-        _, r2 = _solve(spec, fresh_derivatives=False)
-        nlpsol_hit.append(r2.stats["nlpsol_seconds"])
-    table(["figure", f"median (min - max), {repeat} runs"], [
-        ["`climbopt run` process wall s (tracked, sqlite store)", mmm(wall["tracked"], "{:.2f}")],
-        ["`climbopt run --no-track` process wall s", mmm(wall["no-track"], "{:.2f}")],
-        ["build s (symbolic model + NLP)", mmm(build)],
-        ["solver construction s (nlpsol, derivatives generated)", mmm(nlpsol)],
-        ["solver construction s (derivatives from the in-process cache)", mmm(nlpsol_hit)],
-        ["solve s (IPOPT)", mmm(solve)],
-        ["IPOPT iterations", mmm(iters, "{:.0f}")],
-        ["solve s per iteration", mmm(spi, "{:.4f}")],
-        ["function evaluations, % of solve (t_wall_nlp_* / solve wall)", mmm(share, "{:.1f}")],
-    ])
+    rows = [[f"`climbopt run` process wall s ({k})", mmm(v, "{:.2f}"), "", "", "", ""]
+            for k, v in wall.items()]
+    print("Process wall time (the cache holds the model and the compiled blocks unless "
+          "'empty cache'; an empty cache starts the compiler in the background):\n")
+    table(["figure", f"median (min - max), {repeat} runs"], [r[:2] for r in rows])
+    variants = [("blocks, compiled (default)", []), ("blocks, virtual machine",
+                                                     ["backend.codegen=off"]),
+                ("expanded (CasADi default)", ["backend.derivatives=expanded"])]
+    out = []
+    for label, over in variants:
+        spec = load_spec(SPEC, over)
+        build, nlpsol, nlpsol_hit, solve, iters, spi, share = [], [], [], [], [], [], []
+        for _ in range(repeat):
+            pr, r = _solve(spec, fresh_derivatives=True)
+            build.append(pr.build_seconds)
+            nlpsol.append(r.stats["nlpsol_seconds"])
+            solve.append(r.solve_seconds)
+            iters.append(r.iterations)
+            spi.append(r.solve_seconds / max(r.iterations, 1))
+            share.append(100 * eval_share(r))
+            _, r2 = _solve(spec, fresh_derivatives=False)
+            nlpsol_hit.append(r2.stats["nlpsol_seconds"])
+        out.append([label, mmm(build), mmm(nlpsol), mmm(nlpsol_hit), mmm(solve),
+                    mmm(iters, "{:.0f}"), mmm(spi, "{:.4f}"), mmm(share, "{:.1f}")])
+    print(f"In-process figures, median (min - max) of {repeat} runs; solver construction "
+          "'fresh' derives every derivative function, 'again' is a second problem of the same "
+          "structure in the same process:\n")
+    table(["derivatives", "build s (model + NLP)", "solver construction s, fresh",
+           "solver construction s, again", "solve s (IPOPT)", "iterations", "s/iteration",
+           "function evaluations % of solve"], out)
     bench_model_cache(repeat)
 
 
@@ -151,9 +178,10 @@ def bench_model_cache(repeat: int) -> None:
 def bench_growth(segments: list[int]) -> None:
     from climbopt.spec import load_spec
 
-    print("## Cost growth with the mesh (nominal, casadi / collocation)\n")
+    print("## Cost growth with the mesh (nominal, casadi / collocation, compiled blocks)\n")
     rows, prev = [], None
     for n in segments:
+        compile_blocks(SPEC, [f"phases.segments={n}"])  # normally nothing left to compile
         spec = load_spec(SPEC, [f"phases.segments={n}"])
         pr, r = _solve(spec)
         spi = r.solve_seconds / max(r.iterations, 1)

@@ -145,15 +145,14 @@ def assemble(x: ca.SX, p: ca.SX, f: ca.SX, gs: list[Group]) -> dict[str, ca.Func
             b = gr.cols[:, gr.hess_sp.get_col()].ravel()
             hr.append(np.minimum(a, b))  # local order is not global order: keep the triangle
             hc.append(np.maximum(a, b))
-    perm = np.concatenate(order)
     inv = np.empty(ng, int)
-    inv[perm] = np.arange(ng)
-    G = ca.vertcat(*g_parts)[inv.tolist()]
-    GJ = ca.vertcat(*gj_parts)[inv.tolist()]
+    inv[np.concatenate(order) if order else np.zeros(0, int)] = np.arange(ng)
+    G = ca.vertcat(*g_parts)[inv.tolist()] if ng else ca.MX(0, 1)
+    GJ = ca.vertcat(*gj_parts)[inv.tolist()] if ng else ca.MX(0, 1)
     # Jacobian: every (row, col) is one block's entry -> a permutation of the stacked nonzeros
-    J = _sparse(ng, nx, np.concatenate(jr), np.concatenate(jc), ca.vertcat(*j_parts))
+    J = _sparse(ng, nx, jr, jc, j_parts)
     # Hessian: blocks share variables -> entries add up (constant 0/1 assembly matrix)
-    Hg = _sparse(nx, nx, np.concatenate(hr), np.concatenate(hc), ca.vertcat(*h_parts))
+    Hg = _sparse(nx, nx, hr, hc, h_parts)
     Fx = ca.Function("f", [x, p], [f, ca.gradient(f, x), ca.triu(ca.hessian(f, x)[0])])
     F, dF, HF = Fx(X, P)
     H = LF * HF + Hg
@@ -166,8 +165,12 @@ def assemble(x: ca.SX, p: ca.SX, f: ca.SX, gs: list[Group]) -> dict[str, ca.Func
     }
 
 
-def _sparse(n1: int, n2: int, r: np.ndarray, c: np.ndarray, v: ca.MX) -> ca.MX:
-    """The n1 x n2 sparse matrix with entries v[e] at (r[e], c[e]), duplicates summed."""
+def _sparse(n1: int, n2: int, rs: list, cs: list, vs: list) -> ca.MX:
+    """The n1 x n2 sparse matrix with entries v[e] at (r[e], c[e]), duplicates summed, from
+    lists of index arrays and value vectors (empty lists: structural zeros)."""
+    if not rs:
+        return ca.MX(n1, n2)
+    r, c, v = np.concatenate(rs), np.concatenate(cs), ca.vertcat(*vs)
     k = r.size
     A = sps.coo_matrix((np.ones(k), (r, c)), shape=(n1, n2)).tocsc()
     A.sum_duplicates()
