@@ -1,6 +1,7 @@
 """Speed benchmark: prints Markdown tables (not a test; docs/speed.md has the latest figures).
 
-    .venv/bin/python bench/bench_speed.py [--only nominal,growth,sweep,pairs,multistart]
+    .venv/bin/python bench/bench_speed.py [--only nominal,growth,sweep,sweep1000,pairs,
+        multistart]
         [--repeat 5] [--segments 10,20,40,80] [--jobs N]
 
 - nominal: `climbopt run runs/nominal.toml` process wall time (tracked into a scratch sqlite
@@ -12,6 +13,8 @@
 - sweep: 16 feasible jump heights (40..66 mm, dt = 0.14 s) serial and on all cores, with and
   without continuation; parallel efficiency; points whose CoT differs between continuation and
   cold starts; non-optimal points timed apart; the 1000-point estimate.
+- sweep1000: `climbopt sweep bench/sweep_1000.toml` (dy x dt x r, 1000 points), tracked into
+  a scratch store: wall time, statuses, iterations.
 - pairs: bench/bench_pairs.py (every transcription x backend pair, ratios).
 - multistart: every named guess on the nominal problem, in parallel (climbopt.multistart).
 """
@@ -195,7 +198,7 @@ def bench_growth(segments: list[int]) -> None:
 
 
 # ----------------------------------------------------------------------------------------------
-def _sweep(jobs: int, continuation: bool, out: Path):
+def _sweep(jobs: int, continuation: bool, out: Path, chains: int | None = None):
     from climbopt.spec import read_toml
     from climbopt.sweep import plan
     from climbopt.sweep_run import run_sweep
@@ -204,6 +207,8 @@ def _sweep(jobs: int, continuation: bool, out: Path):
     dys = [round(0.040 + i * (0.066 - 0.040) / 15, 6) for i in range(16)]
     data["task"]["stride_time"] = 0.14
     data["sweep"] = {"task.jump_height": dys, "continuation": continuation}
+    if chains is not None:
+        data["sweep"]["chains"] = chains
     pl = plan(data, workers=jobs)
     t0 = time.perf_counter()
     import contextlib
@@ -220,16 +225,22 @@ def bench_sweep(jobs: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for cont in (False, True):
             for j in (1, jobs):
-                res[(cont, j)] = _sweep(j, cont, Path(tmp) / f"s-{int(cont)}-{j}")
+                # serial and parallel with the same chain layout (jobs chains), so that the
+                # efficiency compares the same work; one chain serially is reported apart
+                res[(cont, j)] = _sweep(j, cont, Path(tmp) / f"s-{int(cont)}-{j}",
+                                        chains=jobs if cont else None)
+        one = _sweep(1, True, Path(tmp) / "s-one-chain", chains=1)
     rows = []
     for (cont, j), (sec, rs) in res.items():
         ok = [r for r in rs if r["status"] == "optimal"]
         bad = [r for r in rs if r["status"] != "optimal"]
         it = sum(int(r["iterations"] or 0) for r in rs)
         eff = "-" if j == 1 else f"{100 * res[(cont, 1)][0] / (j * sec):.0f} %"
-        rows.append(["warm (continuation)" if cont else "cold", j, f"{sec:.1f}", it,
+        rows.append([f"warm (continuation, {jobs} chains)" if cont else "cold", j, f"{sec:.1f}", it,
                      f"{sum(float(r['solve_seconds'] or 0) for r in ok):.1f}", eff,
                      f"{len(bad)} ({sum(float(r['solve_seconds'] or 0) for r in bad):.1f} s)"])
+    rows.append(["warm, one chain", 1, f"{one[0]:.1f}", sum(int(r["iterations"] or 0)
+                                                            for r in one[1]), "", "-", ""])
     table(["starts", "jobs", "total wall s", "total iterations", "solve s (optimal points)",
            "parallel efficiency", "non-optimal points (solve s)"], rows)
     cold, warm = res[(False, jobs)][1], res[(True, jobs)][1]
@@ -252,6 +263,33 @@ def bench_sweep(jobs: int) -> None:
 
 
 # ----------------------------------------------------------------------------------------------
+def bench_sweep1000(jobs: int) -> None:
+    """``climbopt sweep bench/sweep_1000.toml --jobs N``, tracked into a scratch sqlite store:
+    the process's wall time and the statuses and iterations of sweep.csv."""
+    import csv
+    from collections import Counter
+
+    print(f"## 1000-point sweep (bench/sweep_1000.toml: dy x dt x r, 10 x 10 x 10), "
+          f"{jobs} cores\n")
+    exe = str(Path(sys.executable).with_name("climbopt"))
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp}/mlflow.db"}
+        cmd = [exe, "sweep", str(ROOT / "bench" / "sweep_1000.toml"), "--jobs", str(jobs),
+               "--out", f"{tmp}/sweep"]
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, text=True)
+        sec = time.perf_counter() - t0
+        rows = list(csv.DictReader(open(f"{tmp}/sweep/sweep.csv")))
+    st = Counter(r["status"] for r in rows)
+    it = sum(int(r["iterations"] or 0) for r in rows)
+    solve = sum(float(r["solve_seconds"] or 0) for r in rows)
+    table(["points", "exit code", "statuses", "total wall s", "wall s per point",
+           "total iterations", "solve s (sum)"],
+          [[len(rows), p.returncode, ", ".join(f"{k} {v}" for k, v in sorted(st.items())),
+            f"{sec:.0f} ({sec / 60:.1f} min)", f"{sec / max(len(rows), 1):.2f}", it,
+            f"{solve:.0f}"]])
+
+
 def bench_pairs(repeat: int) -> None:
     print("## Transcription x backend pairs (bench/bench_pairs.py --small)\n")
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -300,6 +338,8 @@ def main(argv=None) -> int:
         bench_growth([int(s) for s in a.segments.split(",")])
     if "sweep" in parts:
         bench_sweep(a.jobs)
+    if "sweep1000" in parts:
+        bench_sweep1000(a.jobs)
     if "pairs" in parts:
         bench_pairs(min(a.repeat, 3))
     if "multistart" in parts:
