@@ -179,6 +179,9 @@ def bench_model_cache(repeat: int) -> None:
 
 # ----------------------------------------------------------------------------------------------
 def bench_growth(segments: list[int]) -> None:
+    import re
+
+    from climbopt.problem import Problem
     from climbopt.spec import load_spec
 
     print("## Cost growth with the mesh (nominal, casadi / collocation, compiled blocks)\n")
@@ -186,15 +189,29 @@ def bench_growth(segments: list[int]) -> None:
     for n in segments:
         compile_blocks(SPEC, [f"phases.segments={n}"])  # normally nothing left to compile
         spec = load_spec(SPEC, [f"phases.segments={n}"])
-        pr, r = _solve(spec)
+        with tempfile.TemporaryDirectory() as tmp:
+            log = Path(tmp) / "ipopt.log"
+            pr = Problem(spec)
+            r = pr.backend.solve({"print_level": 0, "output_file": str(log),
+                                  "file_print_level": 7, "print_timing_statistics": "yes"})
+            text = log.read_text()
+        # IPOPT factorises the KKT matrix once per iteration plus once per inertia correction
+        nfac = text.count("Calling MUMPS-2")
+        m = re.search(r"PDSystemSolverTotal\.+:\s+\S+ \(sys:\s+\S+ wall:\s+(\S+)\)", text)
+        pd = float(m.group(1)) if m else float("nan")
         spi = r.solve_seconds / max(r.iterations, 1)
-        ratio = "-" if prev is None else f"{spi / prev[0]:.2f} (segments x{n / prev[1]:.0f})"
-        rows.append([n, r.n_variables, r.status, r.iterations, f"{pr.build_seconds:.2f}",
-                     f"{r.stats['nlpsol_seconds']:.2f}", f"{r.solve_seconds:.2f}",
-                     f"{spi:.4f}", ratio, f"{100 * eval_share(r):.1f}"])
-        prev = (spi, n)
-    table(["segments/phase", "variables", "status", "iterations", "build s", "nlpsol s",
-           "solve s", "s/iteration", "ratio s/iteration", "eval %"], rows)
+        spf = pd / max(nfac, 1)
+        ratio = "-" if prev is None else (f"{spi / prev[0]:.2f} / {spf / prev[1]:.2f} "
+                                          f"(segments x{n / prev[2]:.0f})")
+        rows.append([n, r.n_variables, r.status, r.iterations, f"{r.stats['nlpsol_seconds']:.2f}",
+                     f"{r.solve_seconds:.2f}", f"{spi:.4f}", nfac,
+                     f"{nfac / max(r.iterations, 1):.1f}", f"{spf * 1000:.1f}", ratio,
+                     f"{100 * eval_share(r):.1f}"])
+        prev = (spi, spf, n)
+    table(["segments/phase", "variables", "status", "iterations", "nlpsol s", "solve s",
+           "s/iteration", "KKT factorisations", "per iteration",
+           "ms per factorisation (linear solves / factorisations)",
+           "ratio s/iteration / ms per factorisation", "eval %"], rows)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -132,6 +132,7 @@ def lower(gs: list[Group], option: str = "background") -> tuple[list[Group], dic
     m = mode(option)
     folder, cc = _folder(), compiler()
     out, info = [], {"codegen": m, "blocks_compiled": 0, "blocks_vm": 0, "compiling": 0}
+    background: list[str] = []
     for gr in gs:
         if m == "off" or folder is None or gr.members < 2:
             out.extend(resolve([gr]))
@@ -153,9 +154,7 @@ def lower(gs: list[Group], option: str = "background") -> tuple[list[Group], dic
                     subprocess.run(["sh", "-c", cmd], check=False, capture_output=True)
                     hit = _load(folder, gr)
                 else:
-                    subprocess.Popen(["sh", "-c", cmd], start_new_session=True,
-                                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
+                    background.append(cmd)
                     info["compiling"] += 1
             elif m == "wait":  # another process compiles it: wait for its result
                 t0 = time.time()
@@ -168,5 +167,10 @@ def lower(gs: list[Group], option: str = "background") -> tuple[list[Group], dic
         else:
             out.extend(resolve([gr]))
             info["blocks_vm"] += 1
+    if background:  # one detached, low-priority job: the foreground solve keeps its core
+        nice = shutil.which("nice")
+        subprocess.Popen(([nice, "-n", "19"] if nice else []) + ["sh", "-c", "; ".join(background)],
+                         start_new_session=True, stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return out, info
 
