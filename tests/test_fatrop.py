@@ -1,8 +1,9 @@
 """fatrop (casadi backend, ``solver = "fatrop"``) on the stage-wise NLP (docs/fatrop.md).
 
-No timing assertions. fatrop does not converge to tol 1e-8 on the climb (max_iterations); what
-is tested is that the stage structure is accepted and holds the same NLP: warm-started from
-IPOPT's optimum, fatrop stays at the same CoT (1e-6).
+No timing assertions. What is tested: the stage structure is accepted and holds the same NLP;
+warm-started from IPOPT's optimum, fatrop converges (status optimal at its defaults, tol 1e-6
+with the barrier stopped at mu = 1e-8) to the same CoT (1e-6). From a cold guess fatrop does not
+converge on the climb (docs/fatrop.md); that test only asks for a reported status.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ def test_fatrop_solves_small_fixture_warm_from_ipopt(small):
     assert si.summary["status"] == "optimal"
     x0 = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
     sf = pf.solve({"max_iter": 300}, warm_start={"x": x0})
-    assert sf.summary["status"] in ("optimal", "max_iterations"), sf.summary["message"]
+    assert sf.summary["status"] == "optimal", sf.summary["return_status"]
     assert sf.summary["max_violation"] < 1e-6
     assert sf.summary["cot"] == pytest.approx(si.summary["cot"], rel=1e-6)
 
@@ -74,7 +75,7 @@ def test_nominal_warm_from_ipopt_same_cot():
     si = pi.solve({"print_level": 0})
     x0 = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
     sf = pf.solve({"max_iter": 300}, warm_start={"x": x0})
-    assert sf.summary["status"] in ("optimal", "max_iterations"), sf.summary["message"]
+    assert sf.summary["status"] == "optimal", sf.summary["return_status"]
     assert sf.summary["max_violation"] < 1e-6
     assert sf.summary["cot"] == pytest.approx(si.summary["cot"], rel=1e-6)
 

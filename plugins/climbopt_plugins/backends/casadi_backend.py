@@ -33,6 +33,7 @@ import numpy as np
 from climbopt import hookimpl
 from climbopt.backend_result import BackendResult
 from climbopt.interfaces import Backend
+from climbopt.ipopt import WARM_START
 from climbopt.status import from_ipopt
 
 DEFAULT_IPOPT = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_level": 5}
@@ -156,11 +157,8 @@ class CasadiBackend(Backend):
                 args["lam_g0"] = np.asarray(warm_start["lam_g"], float)
                 args["lam_x0"] = np.asarray(warm_start["lam_x"], float)
                 opts.setdefault("ipopt.warm_start_init_point", "yes")
-                # a warm start usually comes from a neighbouring problem (continuation), not
-                # the same optimum: a moderate barrier keeps IPOPT from stalling near bounds
-                opts.setdefault("ipopt.mu_init", 1e-4)
-                opts.setdefault("ipopt.warm_start_bound_push", 1e-6)
-                opts.setdefault("ipopt.warm_start_mult_bound_push", 1e-6)
+                for k, v in WARM_START.items():  # climbopt/ipopt.py: measured settings
+                    opts.setdefault(f"ipopt.{k}", v)
         t_build = time.perf_counter()
         info: dict[str, Any] = {"derivatives": self.options.derivatives}
         if "ipopt.hessian_approximation" in opts:

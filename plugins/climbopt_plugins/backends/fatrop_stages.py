@@ -43,7 +43,13 @@ FATROP_OPTIONS = ("max_iter", "tol", "acceptable_iter", "mu_init", "print_level"
                   "kappa_c", "tau_min", "theta_min")
 #: Options of CasADi's fatrop nlpsol itself (Hessian convexification, structure debug files).
 NLPSOL_OPTIONS = ("convexify_strategy", "convexify_margin", "debug")
-DEFAULT_FATROP = {"max_iter": 2000, "tol": 1e-8, "print_level": 0}
+#: tol 1e-6 with compl_inf_tol 1e-7: the barrier stops at mu = 1e-8, which fatrop reaches on the
+#: climb; at mu = 1e-9 (tol 1e-8) its Riccati steps need a regularisation of 10^1.5-10^2 and the
+#: dual infeasibility stalls near 2e-6 (docs/fatrop.md).
+DEFAULT_FATROP = {"max_iter": 2000, "tol": 1e-6, "compl_inf_tol": 1e-7, "print_level": 0}
+#: warm starts (primal only: fatrop takes no multipliers): a moderate barrier, as for IPOPT
+#: (climbopt/ipopt.py); mu_init = 1e-9 with pushes of 1e-9 stalled at the optimum.
+WARM_FATROP = {"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6}
 #: Options in a casadi spec's table that only IPOPT knows (ignored by fatrop, listed in stats).
 IPOPT_ONLY = ("acceptable_tol", "sb", "output_file", "file_print_level", "hessian_approximation",
               "warm_start_init_point", "warm_start_bound_push", "warm_start_mult_bound_push",
@@ -321,9 +327,8 @@ def solve(bk, options=None, warm_start=None) -> BackendResult:
     x0 = np.concatenate(bk._x0)
     if warm_start is not None and np.size(warm_start.get("x", [])) == nxv:
         x0 = np.asarray(warm_start["x"], float)
-        opts["fatrop"].setdefault("mu_init", 1e-9)
-        opts["fatrop"].setdefault("bound_push", 1e-9)
-        opts["fatrop"].setdefault("bound_frac", 1e-9)
+        for k, v in WARM_FATROP.items():
+            opts["fatrop"].setdefault(k, v)
     lbx, ubx = np.concatenate(bk._lbx), np.concatenate(bk._ubx)
     lbg, ubg = np.concatenate(bk._lbg), np.concatenate(bk._ubg)
     message = ""

@@ -37,6 +37,7 @@ import numpy as np
 from climbopt import hookimpl
 from climbopt.backend_result import BackendResult
 from climbopt.interfaces import Backend
+from climbopt.ipopt import WARM_START
 from climbopt.pyomo_setup import ensure_env
 from climbopt.status import from_ipopt
 from climbopt_plugins.backends.sx_replay import Algebra, replay  # noqa: E402
@@ -334,9 +335,8 @@ class PyomoBackend(Backend):
                 lam_g0 = np.asarray(warm_start["lam_g"], float)
                 lam_x0 = np.asarray(warm_start["lam_x"], float)
                 opts.setdefault("warm_start_init_point", "yes")
-                opts.setdefault("mu_init", 1e-6)
-                opts.setdefault("warm_start_bound_push", 1e-9)
-                opts.setdefault("warm_start_mult_bound_push", 1e-9)
+                for k, v in WARM_START.items():  # climbopt/ipopt.py: measured settings
+                    opts.setdefault(k, v)
         for v, a in zip(self._vars, x0):
             v.set_value(float(a), skip_validation=True)
         t0 = time.perf_counter()

@@ -1,0 +1,15 @@
+"""IPOPT settings shared by the backends that drive IPOPT (casadi, pyomo).
+
+``WARM_START``: what a warm start (primal point and multipliers, ``warm_start_init_point``) sets
+unless the spec's ``[backend.options]`` says otherwise. A warm start usually comes from a
+neighbouring problem (continuation along a sweep), not from the same optimum, so the barrier
+starts moderate and the point is pushed off its bounds. Measured on a 16-point jump-height chain
+(dy 40 -> 66 mm, dt = 0.14 s; cold starts 873 iterations in all): mu_init 1e-6 with pushes of
+1e-9 took 2632 iterations; 1e-4 / 1e-6, 474; 1e-5 / 1e-6, 416; 1e-3 / 1e-6, 647;
+1e-4 / 1e-4, 359; 1e-4 / 1e-3, 352 (kept).
+"""
+
+from __future__ import annotations
+
+WARM_START = {"mu_init": 1e-4, "warm_start_bound_push": 1e-3,
+              "warm_start_mult_bound_push": 1e-3}
