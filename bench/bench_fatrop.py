@@ -87,9 +87,16 @@ def probe():
 
 
 # -- the climb ---------------------------------------------------------------------------------
+EVALS = ("t_wall_nlp_f", "t_wall_nlp_g", "t_wall_nlp_grad_f", "t_wall_nlp_jac_g",
+         "t_wall_nlp_hess_l")
+
+
 def _solve(problem, opts, ws=None):
-    sol = problem.solve(dict(opts), warm_start=ws)
-    s = sol.summary
+    res = problem.backend.solve(dict(opts), warm_start=ws)
+    sol = problem.extract(res)
+    s = dict(sol.summary)
+    ev = sum(float(res.stats.get(k, 0.0)) for k in EVALS)
+    s["s_per_it_no_eval"] = (res.solve_seconds - ev) / max(res.iterations, 1)
     return sol, s
 
 
@@ -122,11 +129,13 @@ def point(sets, repeat, spec="runs/nominal.toml"):
     ref = rows["ipopt cold"][0]["cot"]
     print(f"point {' '.join(sets) or 'nominal'}: {pf.backend._nx} variables (fatrop NLP), "
           f"{pi.backend._nx} (IPOPT NLP)")
-    print("| run | status | return | iterations | solve s (median) | CoT | rel. diff to IPOPT |")
-    print("|---|---|---|---|---|---|---|")
+    print("| run | status | return | iterations | solve s (median) | s/iteration without "
+          "function evaluations | CoT | rel. diff to IPOPT |")
+    print("|---|---|---|---|---|---|---|---|")
     for label, (s, sec, _) in rows.items():
         print(f"| {label} | {s['status']} | {s['return_status']} | {s['iterations']} | "
-              f"{sec:.3f} | {s['cot']:.10g} | {abs(s['cot'] - ref) / abs(ref):.1e} |")
+              f"{sec:.3f} | {s['s_per_it_no_eval'] * 1000:.1f} ms | {s['cot']:.10g} | "
+              f"{abs(s['cot'] - ref) / abs(ref):.1e} |")
     return rows
 
 
