@@ -5,6 +5,8 @@ compiled and virtual-machine evaluations agree; the compiled files are found by 
 from __future__ import annotations
 
 import shutil
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -118,9 +120,16 @@ def test_codegen_background_does_not_wait(tmp_path, monkeypatch):
     assert abs(later.objective - first.objective) < 1e-9 * abs(first.objective)
 
 
-def test_codegen_mode_is_checked(monkeypatch):
+def test_codegen_mode_is_checked(monkeypatch, tmp_path):
+    """A bad $CLIMBOPT_CODEGEN is bad input: exit 2 with the allowed modes, nothing written."""
     from climbopt_plugins.backends import codegen
 
     monkeypatch.setenv("CLIMBOPT_CODEGEN", "sometimes")
     with pytest.raises(ValueError, match="background, wait, off"):
         codegen.mode("background")
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-m", "climbopt.cli", "run", NOMINAL, "--out", str(out),
+                        "--no-track"], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    assert "CLIMBOPT_CODEGEN" in p.stderr and "background, wait, off" in p.stderr
+    assert not out.exists()

@@ -23,6 +23,7 @@ The solver's own statistics (``t_proc_*``, ``t_wall_*``) are in ``stats``, with
 from __future__ import annotations
 
 import hashlib
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -32,6 +33,7 @@ import numpy as np
 
 from climbopt import hookimpl
 from climbopt.backend_result import BackendResult
+from climbopt.errors import SpecError
 from climbopt.interfaces import Backend
 from climbopt.ipopt import WARM_START
 from climbopt.status import from_ipopt
@@ -45,6 +47,14 @@ class CasadiOptions:
     options: dict[str, Any] = field(default_factory=dict)
     derivatives: Literal["blocks", "expanded"] = "blocks"
     codegen: Literal["background", "wait", "off"] = "background"
+
+    def __post_init__(self):
+        # $CLIMBOPT_CODEGEN overrides ``codegen``: a bad value is bad input, caught with the
+        # spec (exit 2, nothing written), not in the middle of a run
+        env = os.environ.get("CLIMBOPT_CODEGEN", "").strip().lower()
+        if env and env not in ("background", "wait", "off"):
+            raise SpecError("$CLIMBOPT_CODEGEN", f"{env!r} is not a codegen mode; allowed: "
+                            "background, wait, off")
 
 
 _DERIVATIVES: dict[str, dict[str, Any]] = {}  # NLP structure hash -> derivative functions
