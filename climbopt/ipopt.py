@@ -1,5 +1,11 @@
 """IPOPT settings shared by the backends that drive IPOPT (casadi, pyomo).
 
+``DEFAULTS``: the options every IPOPT solve starts from (a spec's ``[backend.options]`` and the
+runner's options override them). ``mumps_pivot_order = 2`` (AMF) instead of MUMPS's automatic
+choice: on the nominal problem the same optimum in the same 46 iterations (0.37 s against
+0.43 s); at 80 segments per phase 131 iterations and 17.3 s against 250 and 60.8 s; on a
+16-point jump-height chain the same CoT at every point (docs/speed.md).
+
 ``WARM_START``: what a warm start (primal point and multipliers, ``warm_start_init_point``) sets
 unless the spec's ``[backend.options]`` says otherwise. A warm start usually comes from a
 neighbouring problem (continuation along a sweep), not from the same optimum, so the barrier
@@ -10,6 +16,9 @@ starts moderate and the point is pushed off its bounds. Measured on a 16-point j
 """
 
 from __future__ import annotations
+
+DEFAULTS = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_level": 5,
+            "mumps_pivot_order": 2}
 
 WARM_START = {"mu_init": 1e-4, "warm_start_bound_push": 1e-3,
               "warm_start_mult_bound_push": 1e-3}

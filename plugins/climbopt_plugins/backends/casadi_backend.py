@@ -35,10 +35,9 @@ from climbopt import hookimpl
 from climbopt.backend_result import BackendResult
 from climbopt.errors import SpecError
 from climbopt.interfaces import Backend
+from climbopt.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt.ipopt import WARM_START
 from climbopt.status import from_ipopt
-
-DEFAULT_IPOPT = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_level": 5}
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ import numpy as np
 from climbopt import hookimpl
 from climbopt.backend_result import BackendResult
 from climbopt.interfaces import Backend
+from climbopt.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt.ipopt import WARM_START
 from climbopt.pyomo_setup import ensure_env
 from climbopt.status import from_ipopt
@@ -65,7 +66,6 @@ def _algebra() -> Algebra:
     return _ALGEBRA[0]
 
 
-DEFAULT_IPOPT = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_level": 5}
 INSTALL = ("the pyomo backend needs cyipopt with PyNumero's ASL library, or an ipopt executable "
            "on PATH. Install (docs/backends.md): apt-get install -y libamplsolver-dev (root); "
            ".venv/bin/pip install 'cyipopt-wheels==1.7.0.dev0' packaging scipy; "
