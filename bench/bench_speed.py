@@ -115,16 +115,23 @@ def bench_nominal(repeat: int) -> None:
                        capture_output=True)  # creates the store (and starts compiling)
         compile_blocks()
         for i in range(repeat):
-            for mode in wall:
+            for mode in ("tracked", "no-track"):
                 cmd = [exe, "run", SPEC, "--out", f"{tmp}/{mode}-{i}"]
-                e = env
                 if mode == "no-track":
                     cmd.append("--no-track")
-                if mode == "tracked, empty cache":  # model derived, blocks on the VM
-                    e = {**env, "CLIMBOPT_CACHE_DIR": f"{tmp}/empty-{i}"}
                 t0 = time.perf_counter()
-                subprocess.run(cmd, env=e, cwd=tmp, capture_output=True, check=False)
+                subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, check=False)
                 wall[mode].append(time.perf_counter() - t0)
+        for i in range(repeat):  # model derived, blocks on the VM, gcc started in the background
+            cache = Path(tmp) / f"empty-{i}"
+            cmd = [exe, "run", SPEC, "--out", f"{tmp}/empty-run-{i}"]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env={**env, "CLIMBOPT_CACHE_DIR": str(cache)}, cwd=tmp,
+                           capture_output=True, check=False)
+            wall["tracked, empty cache"].append(time.perf_counter() - t0)
+            deadline = time.time() + 300  # let that compile finish before the next run
+            while time.time() < deadline and list(cache.glob("codegen/*.lock")):
+                time.sleep(0.5)
     rows = [[f"`climbopt run` process wall s ({k})", mmm(v, "{:.2f}"), "", "", "", ""]
             for k, v in wall.items()]
     print("Process wall time (the cache holds the model and the compiled blocks unless "
