@@ -154,9 +154,11 @@ def test_external_sigkill_of_a_worker_loses_no_point(tmp_path):
     """SIGKILL one worker of a running `climbopt sweep`: the points in flight are solved again
     (each alone) and every point ends with a status (exit 0)."""
     spec = tmp_path / "s.toml"
+    # a solve is fast (0.1 s at 4 segments), so the sweep holds points that take longer (10
+    # segments; 0.10-0.13 m end infeasible after 100-300 iterations): the kill lands mid-sweep
     spec.write_text('[experiment]\nname = "sigkill"\n[task]\nstride_time = 0.14\n'
-                    '[phases]\nsegments = 4\n'
-                    '[sweep]\n"task.jump_height" = [0.03, 0.035, 0.04, 0.045]\n')
+                    '[phases]\nsegments = 10\n'
+                    '[sweep]\n"task.jump_height" = [0.04, 0.05, 0.10, 0.11, 0.12, 0.13]\n')
     env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}"}
     proc = subprocess.Popen([sys.executable, "-m", "climbopt.cli", "sweep", str(spec), "--out",
                              str(tmp_path / "out"), "--jobs", "2"], env=env,
@@ -164,7 +166,7 @@ def test_external_sigkill_of_a_worker_loses_no_point(tmp_path):
     deadline = time.time() + 60
     while not _loky_workers(proc.pid) and time.time() < deadline and proc.poll() is None:
         time.sleep(0.1)
-    time.sleep(1.5)  # let the worker get into a solve
+    time.sleep(0.5)  # let the worker get into a solve
     workers = _loky_workers(proc.pid)
     assert workers, "no loky worker found"
     os.kill(workers[0], signal.SIGKILL)
@@ -172,7 +174,7 @@ def test_external_sigkill_of_a_worker_loses_no_point(tmp_path):
     assert proc.returncode == 0, err
     with open(tmp_path / "out" / "sweep.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 4
+    assert len(rows) == 6
     assert all(r["status"] in ("optimal", "infeasible", "max_iterations") for r in rows), rows
     assert sum(int(r["worker_deaths"]) for r in rows) >= 1
 
