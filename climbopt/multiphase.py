@@ -140,13 +140,9 @@ class SegmentTranscription(Transcription):
         stagewise = getattr(bk, "stagewise", None)  # a stage-structured solver (docs/fatrop.md)
         if stagewise is not None:
             return stagewise(self, ocp)
-        m = ocp.model
-        n, nact = m.n, len(m.actuated)
+        n = ocp.model.n
         disc = Discretization(ocp)
         p = bk.parameter("p", ocp.p)
-        lim = ocp.spec.limits
-        tmax = lim.torque_max / ocp.f("N m")
-        total_seg = sum(ph.segments for ph in ocp.phases)
         dt = ocp.dt
 
         def record(v, role):
@@ -166,8 +162,9 @@ class SegmentTranscription(Transcription):
         h_total = 0
         for iph, ph in enumerate(ocp.phases):
             M = ph.segments
-            h = record(bk.variable(f"{ph.name}/h", 1, 0.01 * dt / total_seg, dt / M,
-                                   dt / total_seg, f"{ph.name}/h"), ("h", iph, 0.0))
+            lo, hi, h0 = self.step_bounds(ocp, ph)
+            h = record(bk.variable(f"{ph.name}/h", 1, lo, hi, h0, f"{ph.name}/h"),
+                       ("h", iph, 0.0))
             disc.h.append(h)
             h_total = h_total + h * M
             if iph > 0 and ph.added:  # plastic impact into this phase's contacts (eq. 12-14)
@@ -175,12 +172,8 @@ class SegmentTranscription(Transcription):
             nodes = [Node(iph, 0, q, qd)]
             taus = []
             for k in range(M):
-                tau = record(bk.variable(f"{ph.name}/{k}/tau", nact, -tmax, tmax, 0.0,
-                                         f"{ph.name}/{k}/tau"), ("tau", iph, k / M))
+                tau = self.torque(bk, disc, iph, ph, k)
                 taus.append(tau)
-                disc.checks.append(Check(f"{ph.name}/{k}/torque", "torque", ph.name, tau,
-                                         np.full(nact, -tmax), np.full(nact, tmax),
-                                         ["N m"] * nact))
                 ctx = SegmentContext(self, bk, ocp, disc, iph, ph, k, q, qd, tau, h, p)
                 out = self.segment(ctx)
                 for j, pt in enumerate(out.points):
@@ -206,6 +199,27 @@ class SegmentTranscription(Transcription):
         return disc
 
     # -- pieces -----------------------------------------------------------------------------------
+    @staticmethod
+    def step_bounds(ocp, ph) -> tuple[float, float, float]:
+        """(lower, upper, initial) bound of a phase's step h, internal units: at least 1 % of
+        the mean step dt / (all segments), at most the whole stride in this phase."""
+        mean = ocp.dt / sum(q.segments for q in ocp.phases)
+        return 0.01 * mean, ocp.dt / ph.segments, mean
+
+    @staticmethod
+    def torque(bk, disc, iph, ph, k):
+        """Segment ``k``'s piecewise-constant torque tau, bounded by |tau_i| <= tau_max, with
+        its role and its torque check."""
+        ocp = disc.ocp
+        nact = len(ocp.model.actuated)
+        tmax = ocp.spec.limits.torque_max / ocp.f("N m")
+        tag = f"{ph.name}/{k}/tau"
+        tau = bk.variable(tag, nact, -tmax, tmax, 0.0, tag)
+        disc.roles.append((tau, ("tau", iph, k / ph.segments)))
+        disc.checks.append(Check(f"{ph.name}/{k}/torque", "torque", ph.name, tau,
+                                 np.full(nact, -tmax), np.full(nact, tmax), ["N m"] * nact))
+        return tau
+
     def point_constraints(self, bk, disc, iph, ph, k, j, pt, tau, h, p):
         """Everything imposed at one interior point ``pt`` of segment ``k`` (shared by every
         assembly of the NLP): the slacks of eq. 17 (s+ - s- = tau_i qd_i, s+, s- >= 0), the

@@ -86,29 +86,18 @@ def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 2
 def _integrator(model: Model, cons: tuple[str, ...], samples: int, rtol: float,
                 atol: float):
     """CVODES over one segment of duration T: dx/ds = T xdot(x, tau, p), s in [0, 1], output at
-    ``samples - 1`` equally spaced s after 0. xdot is eq. 10 (eq. 7 in flight): the KKT system
-    [M -J^T; J 0] [qdd; lam] = [f_cg + u; -Jdot qd] solved symbolically (SX) from the symbolic
-    model's blocks. Inputs x0, u (tau) and p (the parameter vector with T appended)."""
+    ``samples - 1`` equally spaced s after 0. xdot is the symbolic model's explicit dynamics
+    (eq. 10, eq. 7 in flight: the KKT system solved symbolically). Inputs x0, u (tau) and p (the
+    parameter vector with T appended)."""
     import casadi as ca
 
     sym, n = model.sym, model.n
     key = ("resim", cons, samples, rtol, atol)
     if key not in sym._fn:
-        fn = sym.functions
         x, u = ca.SX.sym("x", 2 * n), ca.SX.sym("tau", len(model.actuated))
         p, T = ca.SX.sym("p", sym.p.numel()), ca.SX.sym("T")
-        q, qd = x[:n], x[n:]
-        rhs = fn["f_cg"](q, qd, p) + fn["u"](qd, u, p)
-        M = fn["M"](q, p)
-        if cons:
-            rows = sym.rows(cons)
-            J = fn["J"](q, p)[rows, :]
-            k = len(rows)
-            K = ca.blockcat([[M, -J.T], [J, ca.SX.zeros(k, k)]])
-            qdd = ca.solve(K, ca.vertcat(rhs, -fn["Jdqd"](q, qd, p)[rows]))[:n]
-        else:
-            qdd = ca.solve(M, rhs)
-        dae = {"x": x, "u": u, "p": ca.vertcat(p, T), "ode": T * ca.vertcat(qd, qdd)}
+        xdot, _ = sym.explicit_dynamics(cons)(x[:n], x[n:], u, p)
+        dae = {"x": x, "u": u, "p": ca.vertcat(p, T), "ode": T * xdot}
         grid = np.linspace(0.0, 1.0, samples)[1:].tolist()
         sym._fn[key] = ca.integrator("resim", "cvodes", dae, 0.0, grid,
                                      {"reltol": rtol, "abstol": atol, "max_num_steps": 100000})

@@ -23,7 +23,6 @@ The solver's own statistics (``t_proc_*``, ``t_wall_*``) are in ``stats``, with
 from __future__ import annotations
 
 import hashlib
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -33,7 +32,6 @@ import numpy as np
 
 from climbopt import hookimpl
 from climbopt.backend_result import BackendResult
-from climbopt.errors import SpecError
 from climbopt.interfaces import Backend
 from climbopt.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt.ipopt import WARM_START
@@ -50,10 +48,9 @@ class CasadiOptions:
     def __post_init__(self):
         # $CLIMBOPT_CODEGEN overrides ``codegen``: a bad value is bad input, caught with the
         # spec (exit 2, nothing written), not in the middle of a run
-        env = os.environ.get("CLIMBOPT_CODEGEN", "").strip().lower()
-        if env and env not in ("background", "wait", "off"):
-            raise SpecError("$CLIMBOPT_CODEGEN", f"{env!r} is not a codegen mode; allowed: "
-                            "background, wait, off")
+        from climbopt_plugins.backends import codegen
+
+        codegen.mode(self.codegen)
 
 
 _DERIVATIVES: dict[str, dict[str, Any]] = {}  # NLP structure hash -> derivative functions

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from climbopt.errors import SpecError
 from climbopt.mechanics import cache_dir
 
 from .blocks import Group, derive, resolve
@@ -42,11 +43,13 @@ LOCK_SECONDS = 600.0  # a compile lock older than this is taken to be abandoned
 
 
 def mode(option: str) -> str:
-    """The effective mode: ``$CLIMBOPT_CODEGEN`` if set, else the backend option."""
-    m = os.environ.get("CLIMBOPT_CODEGEN", "").strip().lower() or option
+    """The effective mode: ``$CLIMBOPT_CODEGEN`` if set, else the backend option; a bad value
+    is a SpecError naming where it came from."""
+    env = os.environ.get("CLIMBOPT_CODEGEN", "").strip().lower()
+    m = env or option
     if m not in MODES:
-        raise ValueError(f"codegen mode {m!r}: allowed {', '.join(MODES)} "
-                         "($CLIMBOPT_CODEGEN or [backend.options] codegen)")
+        raise SpecError("$CLIMBOPT_CODEGEN" if env else "backend.codegen",
+                        f"{m!r} is not a codegen mode; allowed: {', '.join(MODES)}")
     return m
 
 

@@ -128,15 +128,12 @@ def transcribe_stagewise(kit, ocp, bk) -> Discretization:
     L = StageLayout(bk)
     bk.stage_layout = L
     m = ocp.model
-    n, nact = m.n, len(m.actuated)
+    n = m.n
     disc = Discretization(ocp)
     p = bk.parameter("p", ocp.p)
-    lim = ocp.spec.limits
-    tmax = lim.torque_max / ocp.f("N m")
     phases = ocp.phases
-    total_seg = sum(ph.segments for ph in phases)
     dt = ocp.dt
-    h0 = dt / total_seg
+    h0 = kit.step_bounds(ocp, phases[0])[2]
     imp = kit.impose
 
     def record(v, role):
@@ -144,7 +141,7 @@ def transcribe_stagewise(kit, ocp, bk) -> Discretization:
         return v
 
     def h_bounds(ph):
-        return 0.01 * dt / total_seg, dt / ph.segments
+        return kit.step_bounds(ocp, ph)[:2]
 
     def new_state(stage, names, ends, roles, t_src):
         """State (q, qd, h, t) of ``stage`` with the gap x - ends of the stage before."""
@@ -234,11 +231,8 @@ def transcribe_stagewise(kit, ocp, bk) -> Discretization:
             L.cur = stage
             if k > 0:
                 kit._wall(bk, ocp, disc, ph, q, p, f"{ph.name}/{k}")
-            tau = record(bk.variable(f"{ph.name}/{k}/tau", nact, -tmax, tmax, 0.0,
-                                     f"{ph.name}/{k}/tau"), ("tau", iph, k / M))
+            tau = kit.torque(bk, disc, iph, ph, k)
             taus.append(tau)
-            disc.checks.append(Check(f"{ph.name}/{k}/torque", "torque", ph.name, tau,
-                                     np.full(nact, -tmax), np.full(nact, tmax), ["N m"] * nact))
             ctx = SegmentContext(kit, bk, ocp, disc, iph, ph, k, q, qd, tau, h, p)
             out = kit.segment(ctx)
             for j, pt in enumerate(out.points):

@@ -29,7 +29,6 @@ import os
 import shutil
 import time
 from dataclasses import dataclass, field
-from numbers import Number
 from typing import Any, Literal
 
 import numpy as np
@@ -39,32 +38,9 @@ from climbopt.backend_result import BackendResult
 from climbopt.interfaces import Backend
 from climbopt.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt.ipopt import WARM_START
-from climbopt.pyomo_setup import ensure_env
 from climbopt.status import from_ipopt
-from climbopt_plugins.backends.sx_replay import Algebra, replay  # noqa: E402
-
-
-class _Pyomo:
-    """``pyomo.environ``, imported on first use (it costs about a second, which every command
-    would otherwise pay when the registry loads this plugin), after PYOMO_CONFIG_DIR is set."""
-
-    def __getattr__(self, name):
-        ensure_env()  # PYOMO_CONFIG_DIR before pyomo is imported
-        import pyomo.environ
-
-        return getattr(pyomo.environ, name)
-
-
-pyo = _Pyomo()
-_ALGEBRA: list[Algebra] = []
-
-
-def _algebra() -> Algebra:
-    if not _ALGEBRA:
-        _ALGEBRA.append(Algebra(pyo.sin, pyo.cos, pyo.tan, pyo.exp, pyo.log, pyo.sqrt, pyo.tanh,
-                                pyo.atan, pyo.asin, pyo.acos, abs))
-    return _ALGEBRA[0]
-
+from climbopt_plugins.backends.pyomo_expr import PVec, algebra, entries, is_num, pyo
+from climbopt_plugins.backends.sx_replay import replay
 
 INSTALL = ("the pyomo backend needs cyipopt with PyNumero's ASL library, or an ipopt executable "
            "on PATH. Install (docs/backends.md): apt-get install -y libamplsolver-dev (root); "
@@ -91,106 +67,8 @@ class PyomoOptions:
     options: dict[str, Any] = field(default_factory=dict)
 
 
-def _is_num(x) -> bool:
-    return isinstance(x, Number)
-
-
-class PVec:
-    """A vector of Pyomo expressions (or numbers) with the numpy-like arithmetic the
-    transcriptions use: + - * / with broadcasting of length-1 operands, indexing, slicing."""
-
-    __slots__ = ("v",)
-    __array_ufunc__ = None  # numpy defers to our reflected operators
-
-    def __init__(self, v):
-        self.v = list(v)
-
-    def __len__(self):
-        return len(self.v)
-
-    def numel(self):
-        return len(self.v)
-
-    def elements(self):
-        return self.v
-
-    def __iter__(self):
-        return iter(self.v)
-
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return PVec(self.v[i])
-        if isinstance(i, (list, tuple, np.ndarray)):
-            return PVec([self.v[int(j)] for j in i])
-        return self.v[int(i)]
-
-    @staticmethod
-    def _seq(o):
-        if isinstance(o, PVec):
-            return o.v
-        if isinstance(o, np.ndarray):
-            return [float(x) for x in o.ravel()]
-        if isinstance(o, (list, tuple)):
-            return list(o)
-        return [o]
-
-    def _bin(self, o, f, reflected=False):
-        a, b = self.v, self._seq(o)
-        if reflected:
-            a, b = b, a
-        if len(a) == len(b):
-            return PVec([f(x, y) for x, y in zip(a, b)])
-        if len(b) == 1:
-            y = b[0]
-            return PVec([f(x, y) for x in a])
-        if len(a) == 1:
-            x = a[0]
-            return PVec([f(x, y) for y in b])
-        raise ValueError(f"vector sizes {len(a)} and {len(b)} do not broadcast")
-
-    def __add__(self, o):
-        return self._bin(o, lambda x, y: x + y)
-
-    def __radd__(self, o):
-        return self._bin(o, lambda x, y: x + y, True)
-
-    def __sub__(self, o):
-        return self._bin(o, lambda x, y: x - y)
-
-    def __rsub__(self, o):
-        return self._bin(o, lambda x, y: x - y, True)
-
-    def __mul__(self, o):
-        return self._bin(o, lambda x, y: x * y)
-
-    def __rmul__(self, o):
-        return self._bin(o, lambda x, y: x * y, True)
-
-    def __truediv__(self, o):
-        return self._bin(o, lambda x, y: x / y)
-
-    def __rtruediv__(self, o):
-        return self._bin(o, lambda x, y: x / y, True)
-
-    def __pow__(self, o):
-        return self._bin(o, lambda x, y: x ** y)
-
-    def __neg__(self):
-        return PVec([-x for x in self.v])
-
-
 def _vec(v, n):
     return np.broadcast_to(np.asarray(v, float).ravel() if np.ndim(v) else float(v), (n,)).copy()
-
-
-def _entries(expr) -> list:
-    if isinstance(expr, PVec):
-        return expr.v
-    if isinstance(expr, np.ndarray):
-        return [float(x) for x in expr.ravel()]
-    if isinstance(expr, (list, tuple)):
-        return list(expr)
-    return [expr]
 
 
 def _bound(b):
@@ -242,12 +120,12 @@ class PyomoBackend(Backend):
         return vec
 
     def constraint(self, expr, lb=0.0, ub=0.0, tag=""):
-        rows = _entries(expr)
+        rows = entries(expr)
         n = len(rows)
         lb, ub = _vec(lb, n), _vec(ub, n)
         start = len(self._rows)
         for e, lo, hi in zip(rows, lb, ub):
-            if _is_num(e) or (not np.isfinite(lo) and not np.isfinite(hi)):
+            if is_num(e) or (not np.isfinite(lo) and not np.isfinite(hi)):
                 self._rows.append(None)  # a constant row (or no bound): nothing to impose
                 continue
             if lo == hi:
@@ -258,7 +136,7 @@ class PyomoBackend(Backend):
         self._row_tags.append((tag, start, n))
 
     def minimize(self, expr):
-        e = _entries(expr)
+        e = entries(expr)
         if len(e) != 1:
             raise ValueError("the objective must be a scalar")
         self._f = e[0]
@@ -272,7 +150,7 @@ class PyomoBackend(Backend):
     def apply(self, fn, *args):
         import casadi as ca
 
-        outs = replay(fn, args, _algebra(), cse=self._cse)
+        outs = replay(fn, args, algebra(), cse=self._cse)
         vecs = []
         for i, nz in enumerate(outs):
             sp = fn.sparsity_out(i)
@@ -364,8 +242,8 @@ class PyomoBackend(Backend):
             v.set_value(float(a), skip_validation=True)
 
         def evaluate(exprs):
-            return [np.array([float(pyo.value(e)) if not _is_num(e) else float(e)
-                              for e in _entries(ex)]) for ex in exprs]
+            return [np.array([float(pyo.value(e)) if not is_num(e) else float(e)
+                              for e in entries(ex)]) for ex in exprs]
 
         return BackendResult(
             status=status, return_status=rs, acceptable=acceptable, iterations=int(iterations),
