@@ -45,6 +45,41 @@ class LocalExecutor:
         self._ex.shutdown(wait=not cancel, kill_workers=cancel)
 
 
+class RenewingPool:
+    """The sweep's pool: a local loky pool broken by a worker's death is replaced by a fresh
+    one, when the death is seen (:meth:`renew_after`) or, if a submission comes first (a point
+    finished in the same instant and its continuation child is due), on that submission.
+
+    ``generation`` counts the pools; a future remembers the generation it was submitted to, so
+    that the deaths of several futures of one broken pool replace it only once. A given
+    ``executor`` (Dask) is never replaced: its futures fail one by one.
+    """
+
+    def __init__(self, executor: Executor | None, jobs: int | None):
+        self.owned = executor is None
+        self.jobs = jobs
+        self.ex: Executor = executor or LocalExecutor(jobs)
+        self.generation = 0
+
+    def submit(self, fn, *args: Any) -> tuple[Future, int]:
+        try:
+            return self.ex.submit(fn, *args), self.generation
+        except Exception as exc:
+            if not (self.owned and is_worker_death(exc)):
+                raise
+            self.renew_after(self.generation)
+            return self.ex.submit(fn, *args), self.generation
+
+    def renew_after(self, generation: int) -> None:
+        """A future of pool ``generation`` died: replace that pool unless it already was."""
+        if self.owned and generation == self.generation:
+            self.ex = LocalExecutor(self.jobs)  # reuse=False: loky gives a fresh pool
+            self.generation += 1
+
+    def shutdown(self, cancel: bool = False) -> None:
+        self.ex.shutdown(cancel=cancel)
+
+
 def is_worker_death(exc: BaseException) -> bool:
     """A worker killed (OOM, signal) rather than an exception raised by the point itself."""
     name = type(exc).__name__

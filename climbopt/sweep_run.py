@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from climbopt.errors import SpecError
-from climbopt.executor import LocalExecutor, is_worker_death
+from climbopt.executor import RenewingPool, is_worker_death
 from climbopt.solution import _jsonable
 from climbopt.sweep import Point, SweepPlan
 
@@ -124,7 +124,7 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
         parent.log(params={**flatten(base.to_dict()),
                            **{f"sweep.{k}": v for k, v in plan.axes.items()},
                            "sweep.mode": plan.mode, "sweep.continuation": plan.continuation})
-    ex = executor or LocalExecutor(jobs)
+    pool = RenewingPool(executor, jobs)
     summaries: dict[int, dict[str, Any]] = {}
     deaths: dict[int, int] = {}
     resumed: set[int] = set()
@@ -144,7 +144,6 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
             i = by_index[i].warm_from
         return None
 
-    pool = {"ex": ex, "generation": 0}
     generation: dict[Any, int] = {}
     suspects: list[Point] = []  # in flight when a worker died: re-run one at a time, alone
     quarantine: dict[str, Any] = {"pool": None, "busy": False}
@@ -155,9 +154,9 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
             resumed.add(p.index)
             return
         _set_aside(folders[p.index])
-        fut = pool["ex"].submit(point_fn, p.spec, str(folders[p.index]), warm_source(p))
+        fut, gen = pool.submit(point_fn, p.spec, str(folders[p.index]), warm_source(p))
         running[fut] = p
-        generation[fut] = pool["generation"]
+        generation[fut] = gen
 
     def next_suspect() -> None:
         """A suspect runs alone in a one-process pool of its own, so that a second death
@@ -202,9 +201,8 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
                     if gen == -1:
                         quarantine["pool"].shutdown(wait=False)
                         quarantine["pool"] = None
-                    elif executor is None and gen == pool["generation"]:
-                        pool["ex"] = LocalExecutor(jobs)  # loky gives a fresh pool
-                        pool["generation"] += 1
+                    else:
+                        pool.renew_after(gen)
                     if deaths[p.index] < 2:
                         suspects.append(p)
                         next_suspect()
@@ -213,10 +211,10 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
                 next_suspect()
     except KeyboardInterrupt:
         interrupted = True
-        pool["ex"].shutdown(cancel=True)
+        pool.shutdown(cancel=True)
     finally:
         if executor is None and not interrupted:
-            pool["ex"].shutdown()
+            pool.shutdown()
         if quarantine["pool"] is not None:
             quarantine["pool"].shutdown(wait=not interrupted, cancel_futures=True)
     for p in plan.points:  # points that never ran (interrupted) are recorded as killed

@@ -16,10 +16,11 @@ from pathlib import Path
 
 import pytest
 
+from climbopt.executor import RenewingPool, is_worker_death
 from climbopt.spec import validate
 from climbopt.sweep import plan
 from climbopt.sweep_run import exit_code, run_sweep
-from climbopt.testing.faults import die_on
+from climbopt.testing.faults import answer, die, die_on
 from climbopt.tracking import client
 
 BASE = {"task": {"stride_time": 0.14}, "phases": {"segments": 3}}
@@ -148,6 +149,22 @@ def _loky_workers(pid: int) -> list[int]:
         if "popen_loky_posix" in cmd:
             out.append(int(child))
     return out
+
+
+def test_a_pool_broken_by_a_death_takes_the_next_point():
+    """The race that CI once hit: a point finishes, and its continuation child is submitted after
+    another worker died but before that death was seen. The submission must go to a fresh pool,
+    not raise the broken pool's error."""
+    pool = RenewingPool(None, 1)
+    fut, gen = pool.submit(die)
+    exc = fut.exception(timeout=60)
+    assert exc is not None and is_worker_death(exc)
+    fut2, gen2 = pool.submit(answer, 7)  # the death not yet handled: the pool is broken
+    assert fut2.result(timeout=60) == 7
+    assert gen2 == gen + 1
+    pool.renew_after(gen)  # seeing the death afterwards must not replace the fresh pool
+    assert pool.generation == gen2
+    pool.shutdown()
 
 
 def test_external_sigkill_of_a_worker_loses_no_point(tmp_path):

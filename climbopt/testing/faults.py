@@ -22,3 +22,12 @@ def _die_or_solve(hashes: frozenset[str], spec, folder: str, warm_folder: str | 
 
 def die_on(hashes) -> functools.partial:
     return functools.partial(_die_or_solve, frozenset(hashes))
+
+
+def die() -> None:
+    """Kill the calling worker process (SIGKILL)."""
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def answer(x: int) -> int:
+    return x
