@@ -5,6 +5,11 @@ runner's options override them). ``mumps_pivot_order = 2`` (AMF) instead of MUMP
 choice: on the nominal problem the same optimum in the same 46 iterations (0.37 s against
 0.43 s); at 80 segments per phase 131 iterations and 17.3 s against 250 and 60.8 s; on a
 16-point jump-height chain the same CoT at every point (docs/speed.md).
+``mumps_mem_percent = 100`` instead of IPOPT's 1000: MUMPS's work space is allocated afresh
+for every factorisation, and ten times the estimate cost page faults (system time) on every
+one; with 100 the same iterates and optimum, and solves 21-24 % faster at 20 and 40 segments
+per phase (1.64 -> 1.30 s, 4.94 -> 3.76 s; medians of 3), 11 % at 80, none at 10. Should MUMPS
+run short, IPOPT raises the percentage and factorises again.
 
 ``WARM_START``: what a warm start (primal point and multipliers, ``warm_start_init_point``) sets
 unless the spec's ``[backend.options]`` says otherwise. A warm start usually comes from a
@@ -18,7 +23,7 @@ starts moderate and the point is pushed off its bounds. Measured on a 16-point j
 from __future__ import annotations
 
 DEFAULTS = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_level": 5,
-            "mumps_pivot_order": 2}
+            "mumps_pivot_order": 2, "mumps_mem_percent": 100}
 
 WARM_START = {"mu_init": 1e-4, "warm_start_bound_push": 1e-3,
               "warm_start_mult_bound_push": 1e-3}
