@@ -2,14 +2,17 @@
 
     .venv/bin/python bench/bench_speed.py [--only nominal,growth,sweep,sweep1000,pairs,
         multistart]
-        [--repeat 5] [--segments 10,20,40,80] [--jobs N]
+        [--repeat 5] [--segments 10,20,40,80] [--jobs N] [--set KEY=VALUE ...]
 
 - nominal: `climbopt run runs/nominal.toml` process wall time (tracked into a scratch sqlite
   store, and --no-track), then in-process: build (symbolic model + NLP), solver construction
   (nlpsol: derivative generation; cold and with the in-process derivative cache), solve,
   IPOPT iterations, seconds per iteration, the share of solve time in function evaluations
   (IPOPT's own t_wall_nlp_* over the solve's wall time). Medians with min and max.
-- growth: segments per phase -> variables, iterations, seconds per iteration, ratios.
+- growth: segments per phase -> variables, iterations, seconds per iteration, KKT
+  factorisations (those with the wrong inertia), MUMPS's factor size, solves, ms per
+  factorisation and per solve, ratios. `--set` overrides the spec here (e.g.
+  `--set backend.name=pyomo`, `--set backend.options.perturb_dec_fact=0.8`).
 - sweep: 16 feasible jump heights (40..66 mm, dt = 0.14 s) serial and on all cores, with and
   without continuation; parallel efficiency; points whose CoT differs between continuation and
   cold starts; non-optimal points timed apart; the 1000-point estimate.
@@ -98,6 +101,8 @@ def compile_blocks(spec_path: str = SPEC, overrides=()) -> float:
 def eval_share(r) -> float:
     """Wall time in IPOPT's function evaluations (t_wall_nlp_*) over the solve's wall time
     (CasADi 3.8 reports no t_proc_total with print_time off)."""
+    if not any(k in r.stats for k in EVAL_KEYS):
+        return float("nan")  # the backend does not report them (pyomo)
     tot = r.stats.get("t_wall_total") or r.solve_seconds
     return sum(r.stats.get(k, 0.0) for k in EVAL_KEYS) / tot if tot else float("nan")
 
@@ -185,17 +190,20 @@ def bench_model_cache(repeat: int) -> None:
 
 
 # ----------------------------------------------------------------------------------------------
-def bench_growth(segments: list[int]) -> None:
+def bench_growth(segments: list[int], sets: list[str] = ()) -> None:
     import re
 
     from climbopt.problem import Problem
     from climbopt.spec import load_spec
 
-    print("## Cost growth with the mesh (nominal, casadi / collocation, compiled blocks)\n")
+    what = ", ".join(sets) if sets else "casadi / collocation, compiled blocks"
+    print(f"## Cost growth with the mesh (nominal, {what})\n")
     rows, prev = [], None
     for n in segments:
-        compile_blocks(SPEC, [f"phases.segments={n}"])  # normally nothing left to compile
-        spec = load_spec(SPEC, [f"phases.segments={n}"])
+        over = [f"phases.segments={n}", *sets]
+        if load_spec(SPEC, over).backend.name == "casadi":
+            compile_blocks(SPEC, over)  # normally nothing left to compile
+        spec = load_spec(SPEC, over)
         with tempfile.TemporaryDirectory() as tmp:
             log = Path(tmp) / "ipopt.log"
             pr = Problem(spec)
@@ -204,21 +212,46 @@ def bench_growth(segments: list[int]) -> None:
             text = log.read_text()
         # IPOPT factorises the KKT matrix once per iteration plus once per inertia correction
         nfac = text.count("Calling MUMPS-2")
-        m = re.search(r"PDSystemSolverTotal\.+:\s+\S+ \(sys:\s+\S+ wall:\s+(\S+)\)", text)
-        pd = float(m.group(1)) if m else float("nan")
+        nsol = text.count("Calling MUMPS-3")
+        wrong = text.count("but numberOfNegEVals")  # factorisations with the wrong inertia
+        fill = sorted(int(v) for v in re.findall(r"INFO\(9\)\) = (\d+)", text))
+        pd, bs = (_timing(text, k) for k in ("PDSystemSolverTotal", "LinearSystemBackSolve"))
         spi = r.solve_seconds / max(r.iterations, 1)
-        spf = pd / max(nfac, 1)
-        ratio = "-" if prev is None else (f"{spi / prev[0]:.2f} / {spf / prev[1]:.2f} "
-                                          f"(segments x{n / prev[2]:.0f})")
-        rows.append([n, r.n_variables, r.status, r.iterations, f"{r.stats['nlpsol_seconds']:.2f}",
-                     f"{r.solve_seconds:.2f}", f"{spi:.4f}", nfac,
-                     f"{nfac / max(r.iterations, 1):.1f}", f"{spf * 1000:.1f}", ratio,
-                     f"{100 * eval_share(r):.1f}"])
-        prev = (spi, spf, n)
-    table(["segments/phase", "variables", "status", "iterations", "nlpsol s", "solve s",
-           "s/iteration", "KKT factorisations", "per iteration",
-           "ms per factorisation (linear solves / factorisations)",
-           "ratio s/iteration / ms per factorisation", "eval %"], rows)
+        spf = (pd - bs) / max(nfac, 1)
+        sps = bs / max(nsol, 1)
+        if prev is None:
+            ratio = "-"
+        elif nfac:
+            ratio = (f"{spi / prev[0]:.2f} / {spf / prev[1]:.2f} / {sps / prev[3]:.2f} "
+                     f"(segments x{n / prev[2]:.0f})")
+        else:
+            ratio = f"{spi / prev[0]:.2f} (segments x{n / prev[2]:.0f})"
+        build = r.stats.get("nlpsol_seconds", r.stats.get("nl_build_seconds", float("nan")))
+        la = ([nfac, f"{nfac / max(r.iterations, 1):.2f}", wrong,
+               f"{fill[len(fill) // 2] / r.n_variables:.0f}" if fill else "-",
+               f"{nsol / max(nfac, 1):.2f}", f"{spf * 1000:.1f}", f"{sps * 1000:.2f}"]
+              if nfac else ["-"] * 7)  # the counts read MUMPS's log lines
+        rows.append([n, r.n_variables, r.status, r.iterations, f"{build:.2f}",
+                     f"{r.solve_seconds:.2f}", f"{spi:.4f}", *la, ratio, _pct(eval_share(r))])
+        prev = (spi, spf, n, sps)
+    table(["segments/phase", "variables", "status", "iterations",
+           "solver construction s (nlpsol / NL file)", "solve s", "s/iteration",
+           "KKT factorisations", "per iteration", "with wrong inertia",
+           "factor doubles per variable (MUMPS INFO(9))", "solves per factorisation",
+           "ms per factorisation", "ms per solve",
+           "ratio s/iteration / ms per factorisation / ms per solve", "eval %"], rows)
+
+
+def _pct(share: float) -> str:
+    return "-" if share != share else f"{100 * share:.1f}"
+
+
+def _timing(text: str, key: str) -> float:
+    """Wall seconds of one entry of IPOPT's timing statistics."""
+    import re
+
+    m = re.search(key + r"\.*:\s+\S+ \(sys:\s+\S+ wall:\s+(\S+)\)", text)
+    return float(m.group(1)) if m else float("nan")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -351,6 +384,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--segments", default="10,20,40,80")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="spec override for --only growth (repeatable)")
     a = ap.parse_args(argv)
     os.chdir(ROOT)
     parts = a.only.split(",")
@@ -359,7 +394,7 @@ def main(argv=None) -> int:
     if "nominal" in parts:
         bench_nominal(a.repeat)
     if "growth" in parts:
-        bench_growth([int(s) for s in a.segments.split(",")])
+        bench_growth([int(s) for s in a.segments.split(",")], a.set)
     if "sweep" in parts:
         bench_sweep(a.jobs)
     if "sweep1000" in parts:
