@@ -2,8 +2,8 @@
 
 No timing assertions. What is tested: the stage structure is accepted and holds the same NLP;
 warm-started from IPOPT's optimum, fatrop converges (status optimal at its defaults, tol 1e-6
-with the barrier stopped at mu = 1e-8) to the same CoT (1e-6). From a cold guess fatrop does not
-converge on the climb (docs/fatrop.md); that test only asks for a reported status.
+with the barrier stopped at mu = 1e-8) to the same CoT (1e-6); from the spec's cold guess it
+solves the small fixture (docs/fatrop.md).
 """
 
 from __future__ import annotations
@@ -56,11 +56,24 @@ def test_fatrop_solves_small_fixture_warm_from_ipopt(small):
     assert sf.summary["cot"] == pytest.approx(si.summary["cot"], rel=1e-6)
 
 
-def test_fatrop_cold_small_fixture_reports_a_status(small):
-    _, pf, _ = small
-    sf = pf.solve({"max_iter": 20})
-    assert sf.summary["status"] in ("optimal", "max_iterations", "failed", "infeasible")
+def test_fatrop_solves_small_fixture_cold(small):
+    """From the spec's own initial guess (no IPOPT point): fatrop's cold-start barrier
+    (``COLD_FATROP``, mu_init = 1) ends optimal at IPOPT's CoT (measured 9e-7 apart; fatrop
+    stops at tol 1e-6)."""
+    _, pf, si = small
+    sf = pf.solve({})
+    assert sf.summary["status"] == "optimal", sf.summary["return_status"]
     assert sf.summary["return_status"].startswith("fatrop:")
+    assert sf.summary["max_violation"] < 1e-6
+    assert sf.summary["cot"] == pytest.approx(si.summary["cot"], rel=1e-5)
+
+
+def test_cold_and_warm_barrier_defaults():
+    pf = Problem(load_spec(NOMINAL, SMALL + ["backend.solver=fatrop",
+                                             "backend.options.max_iter=3"]))
+    assert fs.barrier_start(pf.backend, {}, warm=False)["mu_init"] == fs.COLD_FATROP["mu_init"]
+    assert fs.barrier_start(pf.backend, {}, warm=True)["mu_init"] == fs.WARM_FATROP["mu_init"]
+    assert fs.barrier_start(pf.backend, {"mu_init": 0.5}, warm=False)["mu_init"] == 0.5
 
 
 def test_transfer_round_trip(small):

@@ -36,24 +36,13 @@ import numpy as np
 from climbopt.backend_result import BackendResult
 from climbopt.multiphase import Check, Discretization, Node, SegmentContext
 from climbopt.status import from_fatrop
-
-#: fatrop options settable through nlpsol's ``fatrop`` dict (probed on casadi 3.8.2).
-FATROP_OPTIONS = ("max_iter", "tol", "acceptable_iter", "mu_init", "print_level", "bound_push",
-                  "bound_frac", "compl_inf_tol", "constr_viol_tol", "delta_c_stripe", "delta_w0",
-                  "kappa_c", "tau_min", "theta_min")
-#: Options of CasADi's fatrop nlpsol itself (Hessian convexification, structure debug files).
-NLPSOL_OPTIONS = ("convexify_strategy", "convexify_margin", "debug")
-#: tol 1e-6 with compl_inf_tol 1e-7: the barrier stops at mu = 1e-8, which fatrop reaches on the
-#: climb; at mu = 1e-9 (tol 1e-8) its Riccati steps need a regularisation of 10^1.5-10^2 and the
-#: dual infeasibility stalls near 2e-6 (docs/fatrop.md).
-DEFAULT_FATROP = {"max_iter": 2000, "tol": 1e-6, "compl_inf_tol": 1e-7, "print_level": 0}
-#: warm starts (primal only: fatrop takes no multipliers): a moderate barrier, as for IPOPT
-#: (climbopt/ipopt.py); mu_init = 1e-9 with pushes of 1e-9 stalled at the optimum.
-WARM_FATROP = {"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6}
-#: Options in a casadi spec's table that only IPOPT knows (ignored by fatrop, listed in stats).
-IPOPT_ONLY = ("acceptable_tol", "sb", "output_file", "file_print_level", "hessian_approximation",
-              "warm_start_init_point", "warm_start_bound_push", "warm_start_mult_bound_push",
-              "linear_solver", "mu_strategy", "nlp_scaling_method")
+from climbopt_plugins.backends.fatrop_options import (  # noqa: F401 - re-exported
+    COLD_FATROP,
+    DEFAULT_FATROP,
+    WARM_FATROP,
+    barrier_start,
+    fatrop_options,
+)
 
 
 class StageLayout:
@@ -280,27 +269,6 @@ def _np(v) -> np.ndarray:
     return v.full().ravel() if hasattr(v, "full") else np.asarray(v, float).ravel()
 
 
-def fatrop_options(bk, options) -> tuple[dict, list[str]]:
-    user = {**DEFAULT_FATROP, **dict(bk.options.options), **dict(options or {})}
-    fopts, ignored, top = {}, [], {}
-    for k, v in user.items():
-        if "." in k:
-            head, _, key = k.partition(".")
-            if head == "fatrop":
-                fopts[key] = v
-            elif head == "ipopt":
-                ignored.append(k)
-            else:
-                top[k] = v
-        elif k in NLPSOL_OPTIONS:
-            top[k] = v
-        elif k in FATROP_OPTIONS:
-            fopts[k] = float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
-        else:
-            ignored.append(k)
-    return {"fatrop": fopts, **top}, ignored
-
-
 def solve(bk, options=None, warm_start=None) -> BackendResult:
     """Solve the stage-wise NLP on ``bk`` (a casadi backend) with fatrop; results come back in
     the backend's declaration order, like an IPOPT solve."""
@@ -316,13 +284,11 @@ def solve(bk, options=None, warm_start=None) -> BackendResult:
     pval = np.concatenate(bk._pval) if bk._pval else np.zeros(0)
     nlp = {"x": x[px.tolist()], "p": p, "f": bk._f, "g": g[pg.tolist()]}
     extra, ignored = fatrop_options(bk, options)
+    warm = warm_start is not None and np.size(warm_start.get("x", [])) == nxv
+    extra["fatrop"] = barrier_start(bk, options, warm)
     opts = {"structure_detection": "manual", "N": len(nx) - 1, "nx": nx, "nu": nu, "ng": ng,
             "print_time": False, **extra}
-    x0 = np.concatenate(bk._x0)
-    if warm_start is not None and np.size(warm_start.get("x", [])) == nxv:
-        x0 = np.asarray(warm_start["x"], float)
-        for k, v in WARM_FATROP.items():
-            opts["fatrop"].setdefault(k, v)
+    x0 = np.asarray(warm_start["x"], float) if warm else np.concatenate(bk._x0)
     lbx, ubx = np.concatenate(bk._lbx), np.concatenate(bk._ubx)
     lbg, ubg = np.concatenate(bk._lbg), np.concatenate(bk._ubg)
     message = ""

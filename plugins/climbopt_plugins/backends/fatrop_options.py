@@ -1,0 +1,52 @@
+"""fatrop's options on the casadi backend (``[backend] solver = "fatrop"``; docs/fatrop.md):
+which keys fatrop takes, the defaults, and the barrier start of a cold or a warm solve."""
+
+from __future__ import annotations
+
+#: fatrop options settable through nlpsol's ``fatrop`` dict (probed on casadi 3.8.2).
+FATROP_OPTIONS = ("max_iter", "tol", "acceptable_iter", "mu_init", "print_level", "bound_push",
+                  "bound_frac", "compl_inf_tol", "constr_viol_tol", "delta_c_stripe", "delta_w0",
+                  "kappa_c", "tau_min", "theta_min")
+#: Options of CasADi's fatrop nlpsol itself (Hessian convexification, structure debug files).
+NLPSOL_OPTIONS = ("convexify_strategy", "convexify_margin", "debug")
+#: tol 1e-6 with compl_inf_tol 1e-7: the barrier stops at mu = 1e-8, which fatrop reaches on the
+#: climb; at mu = 1e-9 (tol 1e-8) its Riccati steps need a regularisation of 10^1.5-10^2 and the
+#: dual infeasibility stalls near 2e-6 (docs/fatrop.md).
+DEFAULT_FATROP = {"max_iter": 2000, "tol": 1e-6, "compl_inf_tol": 1e-7, "print_level": 0}
+#: warm starts (primal only: fatrop takes no multipliers): a moderate barrier, as for IPOPT
+#: (climbopt/ipopt.py); mu_init = 1e-9 with pushes of 1e-9 stalled at the optimum.
+WARM_FATROP = {"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6}
+#: cold starts: a large first barrier. With fatrop's own mu_init = 0.1 its regularisation grew
+#: to 10^8.8 and the cold small fixture and dy = 50 mm failed; with 1.0 the nominal problem, the
+#: small fixture and dy = 40 / 50 / 60 mm all end optimal (docs/fatrop.md).
+COLD_FATROP = {"mu_init": 1.0}
+
+
+def fatrop_options(bk, options) -> tuple[dict, list[str]]:
+    user = {**DEFAULT_FATROP, **dict(bk.options.options), **dict(options or {})}
+    fopts, ignored, top = {}, [], {}
+    for k, v in user.items():
+        if "." in k:
+            head, _, key = k.partition(".")
+            if head == "fatrop":
+                fopts[key] = v
+            elif head == "ipopt":
+                ignored.append(k)
+            else:
+                top[k] = v
+        elif k in NLPSOL_OPTIONS:
+            top[k] = v
+        elif k in FATROP_OPTIONS:
+            fopts[k] = float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+        else:
+            ignored.append(k)
+    return {"fatrop": fopts, **top}, ignored
+
+
+def barrier_start(bk, options, warm: bool) -> dict:
+    """fatrop's options for a cold or a warm start: the spec's and the caller's options, then
+    ``WARM_FATROP`` or ``COLD_FATROP`` for what they leave unset."""
+    extra, _ = fatrop_options(bk, options)
+    for k, v in (WARM_FATROP if warm else COLD_FATROP).items():
+        extra["fatrop"].setdefault(k, v)
+    return extra["fatrop"]
