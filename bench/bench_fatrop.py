@@ -2,7 +2,8 @@
 
 For each point: IPOPT cold (from the spec's guess), fatrop cold (same guess), fatrop warm-started
 from IPOPT's optimum and IPOPT warm-started from fatrop's end point (primal point moved by name,
-fatrop_stages.transfer); iterations, seconds (median of --repeat), status, CoT.
+fatrop_stages.transfer; IPOPT with a small first barrier, POLISH); iterations, seconds (median
+of --repeat), status, CoT against IPOPT cold and against the point each warm start began at.
 
     .venv/bin/python bench/bench_fatrop.py --small            # the test fixture (4 segments)
     .venv/bin/python bench/bench_fatrop.py                    # nominal
@@ -87,6 +88,10 @@ def probe():
 
 
 # -- the climb ---------------------------------------------------------------------------------
+#: IPOPT started from fatrop's end point without multipliers: a small barrier and small bound
+#: pushes keep it at that point's optimum (with IPOPT's own mu_init = 0.1 it left the 50 mm
+#: optimum for another one).
+POLISH = {"mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8}
 EVALS = ("t_wall_nlp_f", "t_wall_nlp_g", "t_wall_nlp_grad_f", "t_wall_nlp_jac_g",
          "t_wall_nlp_hess_l")
 
@@ -119,23 +124,26 @@ def point(sets, repeat, spec="runs/nominal.toml"):
     sf = rows["fatrop cold"][2]
     x_f = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
     x_i = fs.transfer(pf.backend, sf.arrays["nlp_x"], pi.backend)
-    for label, prob, ws in (("fatrop warm<-ipopt", pf, {"x": x_f}),
-                            ("ipopt warm<-fatrop", pi, {"x": x_i})):
+    for label, prob, ws, opts in (("fatrop warm<-ipopt", pf, {"x": x_f}, {}),
+                                  ("ipopt warm<-fatrop", pi, {"x": x_i}, POLISH)):
         secs = []
         for _ in range(repeat):
-            sol, s = _solve(prob, {"print_level": 0}, ws)
+            sol, s = _solve(prob, {"print_level": 0, **opts}, ws)
             secs.append(s["solve_seconds"])
         rows[label] = (s, statistics.median(secs), sol)
     ref = rows["ipopt cold"][0]["cot"]
+    start = {"fatrop warm<-ipopt": ref, "ipopt warm<-fatrop": rows["fatrop cold"][0]["cot"]}
     print(f"point {' '.join(sets) or 'nominal'}: {pf.backend._nx} variables (fatrop NLP), "
           f"{pi.backend._nx} (IPOPT NLP)")
     print("| run | status | return | iterations | solve s (median) | s/iteration without "
-          "function evaluations | CoT | rel. diff to IPOPT |")
-    print("|---|---|---|---|---|---|---|---|")
+          "function evaluations | CoT | rel. diff to IPOPT cold | rel. diff to the start's CoT |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for label, (s, sec, _) in rows.items():
+        st = (f"{abs(s['cot'] - start[label]) / abs(start[label]):.1e}" if label in start
+              else "-")
         print(f"| {label} | {s['status']} | {s['return_status']} | {s['iterations']} | "
               f"{sec:.3f} | {s['s_per_it_no_eval'] * 1000:.1f} ms | {s['cot']:.10g} | "
-              f"{abs(s['cot'] - ref) / abs(ref):.1e} |")
+              f"{abs(s['cot'] - ref) / abs(ref):.1e} | {st} |")
     return rows
 
 

@@ -60,12 +60,18 @@ def test_fatrop_solves_small_fixture_cold(small):
     """From the spec's own initial guess (no IPOPT point): fatrop's cold-start barrier
     (``COLD_FATROP``, mu_init = 1) ends optimal at IPOPT's CoT (measured 9e-7 apart; fatrop
     stops at tol 1e-6)."""
-    _, pf, si = small
+    pi, pf, si = small
     sf = pf.solve({})
     assert sf.summary["status"] == "optimal", sf.summary["return_status"]
     assert sf.summary["return_status"].startswith("fatrop:")
     assert sf.summary["max_violation"] < 1e-6
     assert sf.summary["cot"] == pytest.approx(si.summary["cot"], rel=1e-5)
+    # and IPOPT, started from fatrop's end point with a small barrier, stays at that optimum
+    x0 = fs.transfer(pf.backend, sf.arrays["nlp_x"], pi.backend)
+    sp = pi.solve({"print_level": 0, "mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8},
+                  warm_start={"x": x0})
+    assert sp.summary["status"] == "optimal"
+    assert sp.summary["cot"] == pytest.approx(sf.summary["cot"], rel=1e-5)
 
 
 def test_cold_and_warm_barrier_defaults():
