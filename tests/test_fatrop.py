@@ -115,3 +115,13 @@ def test_status_mapping():
     assert from_fatrop("SOLVER_RET_SUCCESS", 0)[0] == "optimal"
     assert from_fatrop("SOLVER_RET_UNKNOWN", 1)[0] == "max_iterations"
     assert from_fatrop("SOLVER_RET_UNKNOWN", 3)[0] == "failed"
+
+
+def test_output_file_holds_fatrop_log(small, tmp_path):
+    """The runner's ``output_file`` (ipopt.log in a run folder) gets fatrop's own output."""
+    _, pf, _ = small
+    log = tmp_path / "solver.log"
+    sf = pf.solve({"output_file": log, "max_iter": 3})
+    text = log.read_text()
+    assert "Fatrop" in text and "iter" in text.lower()
+    assert "output_file" not in sf.summary.get("message", "")

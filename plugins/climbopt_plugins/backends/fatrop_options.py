@@ -22,10 +22,24 @@ WARM_FATROP = {"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6}
 COLD_FATROP = {"mu_init": 1.0}
 
 
+#: IPOPT's log keys that the fatrop path honours: fatrop's output goes to ``output_file`` at
+#: fatrop's ``print_level`` = ``file_print_level`` (default 5, as IPOPT's file level).
+LOG_OPTIONS = ("output_file", "file_print_level")
+
+
+def log_file(bk, options) -> tuple[str | None, int]:
+    """Where fatrop's output goes (None: nowhere) and at which print level."""
+    user = {**dict(bk.options.options), **dict(options or {})}
+    path = user.get("output_file")
+    return (None if path is None else str(path)), int(user.get("file_print_level", 5))
+
+
 def fatrop_options(bk, options) -> tuple[dict, list[str]]:
     user = {**DEFAULT_FATROP, **dict(bk.options.options), **dict(options or {})}
     fopts, ignored, top = {}, [], {}
     for k, v in user.items():
+        if k in LOG_OPTIONS:
+            continue
         if "." in k:
             head, _, key = k.partition(".")
             if head == "fatrop":

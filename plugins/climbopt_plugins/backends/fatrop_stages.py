@@ -27,6 +27,9 @@ is an expression of its own variables runs unchanged.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 from typing import Any
 
@@ -42,6 +45,7 @@ from climbopt_plugins.backends.fatrop_options import (  # noqa: F401 - re-export
     WARM_FATROP,
     barrier_start,
     fatrop_options,
+    log_file,
 )
 
 
@@ -293,10 +297,14 @@ def solve(bk, options=None, warm_start=None) -> BackendResult:
     lbg, ubg = np.concatenate(bk._lbg), np.concatenate(bk._ubg)
     message = ""
     t0 = time.perf_counter()
+    log, level = log_file(bk, options)
+    if log is not None:
+        opts["fatrop"]["print_level"] = level
     try:
-        solver = ca.nlpsol("climbopt_fatrop", "fatrop", nlp, opts)
-        t0 = time.perf_counter()
-        sol = solver(x0=x0[px], p=pval, lbx=lbx[px], ubx=ubx[px], lbg=lbg[pg], ubg=ubg[pg])
+        with _stdout_to(log):
+            solver = ca.nlpsol("climbopt_fatrop", "fatrop", nlp, opts)
+            t0 = time.perf_counter()
+            sol = solver(x0=x0[px], p=pval, lbx=lbx[px], ubx=ubx[px], lbg=lbg[pg], ubg=ubg[pg])
         stats = solver.stats()
         status, rs = from_fatrop(stats.get("unified_return_status", ""),
                                  stats.get("return_status"))
@@ -328,6 +336,38 @@ def solve(bk, options=None, warm_start=None) -> BackendResult:
         iterations=int(stats.get("iter_count", 0)), solve_seconds=seconds, objective=f,
         x=xs, lam_x=lam_x, lam_g=lam_g, n_variables=int(nxv), n_constraints=int(ngv),
         stats=flat, evaluate=evaluate, message=message)
+
+
+@contextlib.contextmanager
+def _stdout_to(path: str | None):
+    """fatrop's log goes to standard output: through CasADi's output stream, which Python's
+    casadi hands to ``sys.stdout``, and whatever C code prints to file descriptor 1. Both point
+    at ``path`` for the solve, then are restored."""
+    if path is None:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(path, "w") as f, contextlib.redirect_stdout(f):
+            os.dup2(f.fileno(), 1)
+            try:
+                yield
+            finally:
+                _flush_c_stdout()
+                f.flush()
+                os.dup2(saved, 1)
+    finally:
+        os.close(saved)
+
+
+def _flush_c_stdout() -> None:
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # pragma: no cover - no libc symbols here
+        pass
 
 
 # -- moving a primal point between the IPOPT and the stage-wise NLP ---------------------------
