@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -96,12 +97,28 @@ EVALS = ("t_wall_nlp_f", "t_wall_nlp_g", "t_wall_nlp_grad_f", "t_wall_nlp_jac_g"
          "t_wall_nlp_hess_l")
 
 
+def _ms(v: float) -> str:
+    return "-" if v != v else f"{v * 1000:.1f} ms"
+
+
 def _solve(problem, opts, ws=None):
-    res = problem.backend.solve(dict(opts), warm_start=ws)
+    """One solve; for fatrop also its own search-direction time (from its timing table, which
+    goes to ``output_file``), per iteration."""
+    import re
+    import tempfile
+
+    fatrop = problem.backend.options.solver == "fatrop"
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "solver.log"
+        res = problem.backend.solve({**opts, **({"output_file": log} if fatrop else {})},
+                                    warm_start=ws)
+        text = log.read_text() if fatrop and log.exists() else ""
     sol = problem.extract(res)
     s = dict(sol.summary)
     ev = sum(float(res.stats.get(k, 0.0)) for k in EVALS)
     s["s_per_it_no_eval"] = (res.solve_seconds - ev) / max(res.iterations, 1)
+    m = re.search(r"compute search dir\s+([\d.]+)", text)
+    s["search_dir_per_it"] = float(m.group(1)) / max(res.iterations, 1) if m else float("nan")
     return sol, s
 
 
@@ -136,13 +153,15 @@ def point(sets, repeat, spec="runs/nominal.toml"):
     print(f"point {' '.join(sets) or 'nominal'}: {pf.backend._nx} variables (fatrop NLP), "
           f"{pi.backend._nx} (IPOPT NLP)")
     print("| run | status | return | iterations | solve s (median) | s/iteration without "
-          "function evaluations | CoT | rel. diff to IPOPT cold | rel. diff to the start's CoT |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "function evaluations | fatrop's search direction per iteration (its timing table) | "
+          "CoT | rel. diff to IPOPT cold | rel. diff to the start's CoT |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for label, (s, sec, _) in rows.items():
         st = (f"{abs(s['cot'] - start[label]) / abs(start[label]):.1e}" if label in start
               else "-")
         print(f"| {label} | {s['status']} | {s['return_status']} | {s['iterations']} | "
-              f"{sec:.3f} | {s['s_per_it_no_eval'] * 1000:.1f} ms | {s['cot']:.10g} | "
+              f"{sec:.3f} | {s['s_per_it_no_eval'] * 1000:.1f} ms | "
+              f"{_ms(s['search_dir_per_it'])} | {s['cot']:.10g} | "
               f"{abs(s['cot'] - ref) / abs(ref):.1e} | {st} |")
     return rows
 
