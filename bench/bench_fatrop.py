@@ -18,12 +18,15 @@ constraint, and a jump map as a stage transition, each on IPOPT and fatrop.
 from __future__ import annotations
 
 import argparse
+import re
 import statistics
+import tempfile
 import time
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
+from bench_speed import EVAL_KEYS  # bench/ is on sys.path when this file runs as a script
 
 SMALL = ["phases.segments=4", "task.jump_height=0.04", "task.stride_time=0.14"]
 
@@ -93,8 +96,6 @@ def probe():
 #: pushes keep it at that point's optimum (with IPOPT's own mu_init = 0.1 it left the 50 mm
 #: optimum for another one).
 POLISH = {"mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8}
-EVALS = ("t_wall_nlp_f", "t_wall_nlp_g", "t_wall_nlp_grad_f", "t_wall_nlp_jac_g",
-         "t_wall_nlp_hess_l")
 
 
 def _ms(v: float) -> str:
@@ -104,9 +105,6 @@ def _ms(v: float) -> str:
 def _solve(problem, opts, ws=None):
     """One solve; for fatrop also its own search-direction time (from its timing table, which
     goes to ``output_file``), per iteration."""
-    import re
-    import tempfile
-
     fatrop = problem.backend.options.solver == "fatrop"
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "solver.log"
@@ -115,7 +113,7 @@ def _solve(problem, opts, ws=None):
         text = log.read_text() if fatrop and log.exists() else ""
     sol = problem.extract(res)
     s = dict(sol.summary)
-    ev = sum(float(res.stats.get(k, 0.0)) for k in EVALS)
+    ev = sum(float(res.stats.get(k, 0.0)) for k in EVAL_KEYS)
     s["s_per_it_no_eval"] = (res.solve_seconds - ev) / max(res.iterations, 1)
     m = re.search(r"compute search dir\s+([\d.]+)", text)
     s["search_dir_per_it"] = float(m.group(1)) / max(res.iterations, 1) if m else float("nan")

@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
@@ -191,8 +192,6 @@ def bench_model_cache(repeat: int) -> None:
 
 # ----------------------------------------------------------------------------------------------
 def bench_growth(segments: list[int], sets: list[str] = ()) -> None:
-    import re
-
     from climbopt.problem import Problem
     from climbopt.spec import load_spec
 
@@ -248,8 +247,6 @@ def _pct(share: float) -> str:
 
 def _timing(text: str, key: str) -> float:
     """Wall seconds of one entry of IPOPT's timing statistics."""
-    import re
-
     m = re.search(key + r"\.*:\s+\S+ \(sys:\s+\S+ wall:\s+(\S+)\)", text)
     return float(m.group(1)) if m else float("nan")
 

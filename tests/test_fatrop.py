@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from climbopt_plugins.backends import fatrop_options as fo
 from climbopt_plugins.backends import fatrop_stages as fs
 
 from climbopt.errors import SpecError
@@ -77,9 +78,9 @@ def test_fatrop_solves_small_fixture_cold(small):
 def test_cold_and_warm_barrier_defaults():
     pf = Problem(load_spec(NOMINAL, SMALL + ["backend.solver=fatrop",
                                              "backend.options.max_iter=3"]))
-    assert fs.barrier_start(pf.backend, {}, warm=False)["mu_init"] == fs.COLD_FATROP["mu_init"]
-    assert fs.barrier_start(pf.backend, {}, warm=True)["mu_init"] == fs.WARM_FATROP["mu_init"]
-    assert fs.barrier_start(pf.backend, {"mu_init": 0.5}, warm=False)["mu_init"] == 0.5
+    assert fo.barrier_start(pf.backend, {}, warm=False)["mu_init"] == fo.COLD_FATROP["mu_init"]
+    assert fo.barrier_start(pf.backend, {}, warm=True)["mu_init"] == fo.WARM_FATROP["mu_init"]
+    assert fo.barrier_start(pf.backend, {"mu_init": 0.5}, warm=False)["mu_init"] == 0.5
 
 
 def test_transfer_round_trip(small):

@@ -2,7 +2,8 @@
 
 ``die_on(hashes)`` is a point function for :func:`climbopt.sweep_run.run_sweep` that kills its own
 worker process (SIGKILL, as the OOM killer would) whenever it is given a point whose resolved
-spec hash is in ``hashes``, and solves every other point normally.
+spec hash is in ``hashes``, and solves every other point normally. ``die`` kills the worker
+that runs it, ``answer`` returns its argument: the two tasks of the executor tests.
 """
 
 from __future__ import annotations

@@ -57,10 +57,13 @@ def fatrop_options(bk, options) -> tuple[dict, list[str]]:
     return {"fatrop": fopts, **top}, ignored
 
 
+def with_barrier(fopts: dict, warm: bool) -> dict:
+    """``fopts`` (fatrop's own options) with ``WARM_FATROP`` or ``COLD_FATROP`` for what they
+    leave unset."""
+    return {**(WARM_FATROP if warm else COLD_FATROP), **fopts}
+
+
 def barrier_start(bk, options, warm: bool) -> dict:
     """fatrop's options for a cold or a warm start: the spec's and the caller's options, then
-    ``WARM_FATROP`` or ``COLD_FATROP`` for what they leave unset."""
-    extra, _ = fatrop_options(bk, options)
-    for k, v in (WARM_FATROP if warm else COLD_FATROP).items():
-        extra["fatrop"].setdefault(k, v)
-    return extra["fatrop"]
+    the start's barrier defaults."""
+    return with_barrier(fatrop_options(bk, options)[0]["fatrop"], warm)

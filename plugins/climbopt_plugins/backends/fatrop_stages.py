@@ -39,14 +39,7 @@ import numpy as np
 from climbopt.backend_result import BackendResult
 from climbopt.multiphase import Check, Discretization, Node, SegmentContext
 from climbopt.status import from_fatrop
-from climbopt_plugins.backends.fatrop_options import (  # noqa: F401 - re-exported
-    COLD_FATROP,
-    DEFAULT_FATROP,
-    WARM_FATROP,
-    barrier_start,
-    fatrop_options,
-    log_file,
-)
+from climbopt_plugins.backends.fatrop_options import fatrop_options, log_file, with_barrier
 
 
 class StageLayout:
@@ -289,17 +282,17 @@ def solve(bk, options=None, warm_start=None) -> BackendResult:
     nlp = {"x": x[px.tolist()], "p": p, "f": bk._f, "g": g[pg.tolist()]}
     extra, ignored = fatrop_options(bk, options)
     warm = warm_start is not None and np.size(warm_start.get("x", [])) == nxv
-    extra["fatrop"] = barrier_start(bk, options, warm)
+    extra["fatrop"] = with_barrier(extra["fatrop"], warm)
     opts = {"structure_detection": "manual", "N": len(nx) - 1, "nx": nx, "nu": nu, "ng": ng,
             "print_time": False, **extra}
     x0 = np.asarray(warm_start["x"], float) if warm else np.concatenate(bk._x0)
     lbx, ubx = np.concatenate(bk._lbx), np.concatenate(bk._ubx)
     lbg, ubg = np.concatenate(bk._lbg), np.concatenate(bk._ubg)
     message = ""
-    t0 = time.perf_counter()
     log, level = log_file(bk, options)
     if log is not None:
         opts["fatrop"]["print_level"] = level
+    t0 = time.perf_counter()
     try:
         with _stdout_to(log):
             solver = ca.nlpsol("climbopt_fatrop", "fatrop", nlp, opts)
