@@ -114,20 +114,21 @@ def _solve(problem, opts, ws=None):
     sol = problem.extract(res)
     s = dict(sol.summary)
     ev = sum(float(res.stats.get(k, 0.0)) for k in EVAL_KEYS)
+    s["blasfeo"] = res.stats.get("blasfeo", "-")
     s["s_per_it_no_eval"] = (res.solve_seconds - ev) / max(res.iterations, 1)
     m = re.search(r"compute search dir\s+([\d.]+)", text)
     s["search_dir_per_it"] = float(m.group(1)) / max(res.iterations, 1) if m else float("nan")
     return sol, s
 
 
-def point(sets, repeat, spec="runs/nominal.toml"):
+def point(sets, repeat, spec="runs/nominal.toml", blasfeo="bundled"):
     from climbopt_plugins.backends import fatrop_stages as fs
 
     from climbopt.problem import Problem
     from climbopt.spec import load_spec
 
     pi = Problem(load_spec(spec, sets))
-    pf = Problem(load_spec(spec, sets + ["backend.solver=fatrop"]))
+    pf = Problem(load_spec(spec, sets + ["backend.solver=fatrop", f"backend.blasfeo={blasfeo}"]))
     rows = {}
     for label, prob in (("ipopt cold", pi), ("fatrop cold", pf)):
         secs = []
@@ -149,7 +150,8 @@ def point(sets, repeat, spec="runs/nominal.toml"):
     ref = rows["ipopt cold"][0]["cot"]
     start = {"fatrop warm<-ipopt": ref, "ipopt warm<-fatrop": rows["fatrop cold"][0]["cot"]}
     print(f"point {' '.join(sets) or 'nominal'}: {pf.backend._nx} variables (fatrop NLP), "
-          f"{pi.backend._nx} (IPOPT NLP)")
+          f"{pi.backend._nx} (IPOPT NLP); fatrop's blasfeo: "
+          f"{rows['fatrop cold'][0]['blasfeo']}")
     print("| run | status | return | iterations | solve s (median) | s/iteration without "
           "function evaluations | fatrop's search direction per iteration (its timing table) | "
           "CoT | rel. diff to IPOPT cold | rel. diff to the start's CoT |")
@@ -170,15 +172,18 @@ def main():
     ap.add_argument("--probe", action="store_true")
     ap.add_argument("--sweep", default="", help="comma-separated jump heights (m)")
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--blasfeo", default="bundled", choices=("bundled", "avx2"),
+                    help="the blasfeo under fatrop (avx2: set up by python -m "
+                         "climbopt_plugins.backends.fatrop_blasfeo); one per process")
     a = ap.parse_args()
     if a.probe:
         probe()
         return
     if a.sweep:
         for dy in a.sweep.split(","):
-            point([f"task.jump_height={float(dy)}"], a.repeat)
+            point([f"task.jump_height={float(dy)}"], a.repeat, blasfeo=a.blasfeo)
         return
-    point(SMALL if a.small else [], a.repeat)
+    point(SMALL if a.small else [], a.repeat, blasfeo=a.blasfeo)
 
 
 if __name__ == "__main__":

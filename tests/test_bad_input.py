@@ -30,6 +30,9 @@ CASES = [
      '[backend]\nname = "pyomo"\n', [], "backend.name"),
     ("code-is-not-evaluated", '[experiment]\nname = "x"\n[task]\njump_height = '
      '"__import__(\'os\').system(\'touch /tmp/pwned\')"\n', [], "task.jump_height"),
+    ("blasfeo-without-fatrop", None, ["--set", "backend.blasfeo=avx2"], "backend.blasfeo"),
+    ("unknown-blasfeo", None, ["--set", "backend.solver=fatrop", "--set", "backend.blasfeo=mkl"],
+     "backend.blasfeo"),
     ("bad-override", None, ["--set", "task.jump_height"], "--set"),
     ("unknown-flag", None, ["--frobnicate"], "frobnicate"),
 ]

@@ -8,8 +8,13 @@ solves the small fixture (docs/fatrop.md).
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
+from climbopt_plugins.backends import fatrop_blasfeo as fb
 from climbopt_plugins.backends import fatrop_options as fo
 from climbopt_plugins.backends import fatrop_stages as fs
 
@@ -126,3 +131,47 @@ def test_output_file_holds_fatrop_log(small, tmp_path):
     text = log.read_text()
     assert "Fatrop" in text and "iter" in text.lower()
     assert "output_file" not in sf.summary.get("message", "")
+
+
+def test_avx2_blasfeo_not_set_up_is_bad_input(monkeypatch, tmp_path):
+    monkeypatch.setenv(fb.ENV, str(tmp_path))
+    with pytest.raises(SpecError) as e:
+        load_spec(NOMINAL, ["backend.solver=fatrop", "backend.blasfeo=avx2"])
+    assert "backend.blasfeo" in str(e.value)
+    assert (fb.SETUP if fb.cpu_ok() else "AVX2") in str(e.value)
+
+
+AVX2_SOLVE = """
+import json, sys
+from climbopt.problem import Problem
+from climbopt.spec import load_spec
+from climbopt_plugins.backends import fatrop_blasfeo as fb
+pf = Problem(load_spec("runs/nominal.toml", sys.argv[1:] + ["backend.solver=fatrop",
+                                                          "backend.blasfeo=avx2"]))
+res = pf.backend.solve({})
+s = pf.extract(res).summary
+try:
+    fb.activate("bundled")
+    other = ""
+except RuntimeError as exc:
+    other = str(exc)
+print(json.dumps({"status": s["status"], "cot": s["cot"], "iterations": s["iterations"],
+                  "blasfeo": res.stats["blasfeo"], "other": other}))
+"""
+
+
+@pytest.mark.skipif(not fb.cpu_ok(), reason="the AVX2 blasfeo needs a CPU with AVX2 and FMA")
+def test_fatrop_on_avx2_blasfeo_reaches_the_same_optimum(small):
+    """The small fixture solved cold on the AVX2 + FMA blasfeo (in a new process: a process
+    loads one fatrop) ends where the bundled build ends; that process refuses the other build."""
+    assert fb.problem("avx2") is None, f"set up the AVX2 blasfeo first: {fb.SETUP}"
+    _, pf, _ = small
+    sb = pf.solve({})
+    out = subprocess.run([sys.executable, "-c", AVX2_SOLVE, *SMALL], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    assert r["blasfeo"].startswith(str(fb.folder()))
+    assert r["status"] == sb.summary["status"] == "optimal"
+    assert r["cot"] == pytest.approx(sb.summary["cot"], rel=1e-6)
+    assert "other blasfeo" in r["other"]

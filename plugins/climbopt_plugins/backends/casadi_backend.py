@@ -44,8 +44,18 @@ class CasadiOptions:
     options: dict[str, Any] = field(default_factory=dict)
     derivatives: Literal["blocks", "expanded"] = "blocks"
     codegen: Literal["background", "wait", "off"] = "background"
+    # the blasfeo under fatrop: CasADi's portable build, or an AVX2 + FMA one (fatrop_blasfeo)
+    blasfeo: Literal["bundled", "avx2"] = "bundled"
 
     def __post_init__(self):
+        from climbopt_plugins.backends import fatrop_blasfeo
+
+        if self.blasfeo != "bundled" and self.solver != "fatrop":
+            raise ValueError(f"backend.blasfeo = {self.blasfeo!r} applies to solver = 'fatrop' "
+                             f"only; solver is {self.solver!r}")
+        why = fatrop_blasfeo.problem(self.blasfeo)
+        if why:
+            raise ValueError(f"backend.blasfeo: {why}")
         # $CLIMBOPT_CODEGEN overrides ``codegen``: a bad value is bad input, caught with the
         # spec (exit 2, nothing written), not in the middle of a run
         from climbopt_plugins.backends import codegen

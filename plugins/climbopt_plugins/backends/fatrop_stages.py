@@ -39,6 +39,7 @@ import numpy as np
 from climbopt.backend_result import BackendResult
 from climbopt.multiphase import Check, Discretization, Node, SegmentContext
 from climbopt.status import from_fatrop
+from climbopt_plugins.backends import fatrop_blasfeo
 from climbopt_plugins.backends.fatrop_options import fatrop_options, log_file, with_barrier
 
 
@@ -288,12 +289,13 @@ def solve(bk, options=None, warm_start=None) -> BackendResult:
     x0 = np.asarray(warm_start["x"], float) if warm else np.concatenate(bk._x0)
     lbx, ubx = np.concatenate(bk._lbx), np.concatenate(bk._ubx)
     lbg, ubg = np.concatenate(bk._lbg), np.concatenate(bk._ubg)
-    message = ""
+    message, blasfeo = "", ""
     log, level = log_file(bk, options)
     if log is not None:
         opts["fatrop"]["print_level"] = level
     t0 = time.perf_counter()
     try:
+        blasfeo = fatrop_blasfeo.activate(bk.options.blasfeo)
         with _stdout_to(log):
             solver = ca.nlpsol("climbopt_fatrop", "fatrop", nlp, opts)
             t0 = time.perf_counter()
@@ -323,7 +325,7 @@ def solve(bk, options=None, warm_start=None) -> BackendResult:
         return [_np(v) for v in out] if len(ex) > 1 else [_np(out)]
 
     flat = {k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))}
-    flat.update(solver="fatrop", stages=len(nx) - 1)
+    flat.update(solver="fatrop", stages=len(nx) - 1, blasfeo=blasfeo)
     return BackendResult(
         status=status, return_status=rs, acceptable=False,
         iterations=int(stats.get("iter_count", 0)), solve_seconds=seconds, objective=f,
