@@ -9,6 +9,9 @@ of --repeat), status, CoT against IPOPT cold and against the point each warm sta
     .venv/bin/python bench/bench_fatrop.py                    # nominal
     .venv/bin/python bench/bench_fatrop.py --sweep 0.04,0.05,0.06   # jump heights (m)
     .venv/bin/python bench/bench_fatrop.py --probe            # the standalone structure probes
+    .venv/bin/python bench/bench_fatrop.py --width            # fatrop's cost against stage width
+
+``--blasfeo avx2`` runs fatrop on the AVX2 + FMA blasfeo (fatrop_blasfeo; one per process).
 
 ``--probe`` runs the small standalone findings: a double integrator and a two-phase toy with a
 free time per phase carried as a state (zero dynamics), an accumulated-time state with a terminal
@@ -91,6 +94,53 @@ def probe():
               f"{dt * 1e3:.1f} ms status={st['return_status']}")
 
 
+WIDTHS = ((20, 0, 18), (40, 14, 18), (60, 30, 18), (94, 55, 30))  # (nu, neq, nin) per stage
+
+
+def width(N=33, nx=16):
+    """fatrop's search-direction time per iteration (its timing table) on a synthetic OCP with
+    the climb's stage count and state size, against the controls nu and the equality (neq) and
+    inequality (nin) path rows per stage: what a condensed stage (only tau and the power slacks
+    left as controls) would cost against the collocation stages (nu 57-94)."""
+    from climbopt_plugins.backends.fatrop_stages import _stdout_to
+
+    rng = np.random.default_rng(0)
+    print(f"| nu | equality rows | inequality rows | iterations | search direction per "
+          f"iteration ({N} stages, nx = {nx}) |")
+    print("|---|---|---|---|---|")
+    for nu, neq, nin in WIDTHS:
+        A = np.eye(nx) + 0.05 * rng.standard_normal((nx, nx))
+        B = 0.1 * rng.standard_normal((nx, nu))
+        E = rng.standard_normal((neq, nx + nu))
+        w, g, lbg, ubg, f = [], [], [], [], 0
+        X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+        U = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
+        for k in range(N):
+            z = ca.vertcat(X[k], U[k])
+            w += [X[k], U[k]]
+            f += ca.sumsqr(X[k] - 1) + ca.sumsqr(U[k])
+            g += [X[k + 1] - (A @ X[k] + B @ U[k] + 0.01 * ca.sin(X[k])),
+                  E @ z + 0.01 * ca.cos(z[:neq]), U[k][:nin] * (1 + 0.1 * X[k][0])]
+            lbg += [0] * (nx + neq) + [-1] * nin
+            ubg += [0] * (nx + neq) + [1] * nin
+        w.append(X[N])
+        f += ca.sumsqr(X[N] - 1)
+        g.append(X[N][:2])
+        lbg += [0, 0]
+        ubg += [0, 0]
+        S = ca.nlpsol("width", "fatrop", {"x": ca.vertcat(*w), "f": f, "g": ca.vertcat(*g)},
+                      {"structure_detection": "auto", "print_time": False,
+                       "equality": [lo == hi for lo, hi in zip(lbg, ubg)],
+                       "fatrop": {"print_level": 5, "max_iter": 50}})
+        with tempfile.TemporaryDirectory() as tmp:
+            log = Path(tmp) / "fatrop.log"
+            with _stdout_to(str(log)):
+                S(x0=0.1, lbg=lbg, ubg=ubg)
+            m = re.search(r"compute search dir\s+([\d.]+)", log.read_text())
+        it = S.stats()["iter_count"]
+        print(f"| {nu} | {neq} | {nin} | {it} | {float(m.group(1)) / it * 1e3:.2f} ms |")
+
+
 # -- the climb ---------------------------------------------------------------------------------
 #: IPOPT started from fatrop's end point without multipliers: a small barrier and small bound
 #: pushes keep it at that point's optimum (with IPOPT's own mu_init = 0.1 it left the 50 mm
@@ -170,14 +220,18 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--small", action="store_true")
     ap.add_argument("--probe", action="store_true")
+    ap.add_argument("--width", action="store_true", help="fatrop's cost against stage width")
     ap.add_argument("--sweep", default="", help="comma-separated jump heights (m)")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--blasfeo", default="bundled", choices=("bundled", "avx2"),
                     help="the blasfeo under fatrop (avx2: set up by python -m "
                          "climbopt_plugins.backends.fatrop_blasfeo); one per process")
     a = ap.parse_args()
-    if a.probe:
-        probe()
+    if a.probe or a.width:
+        from climbopt_plugins.backends import fatrop_blasfeo
+
+        print(f"fatrop's blasfeo: {fatrop_blasfeo.activate(a.blasfeo)}")
+        probe() if a.probe else width()
         return
     if a.sweep:
         for dy in a.sweep.split(","):
