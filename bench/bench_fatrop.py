@@ -10,6 +10,7 @@ of --repeat), status, CoT against IPOPT cold and against the point each warm sta
     .venv/bin/python bench/bench_fatrop.py --sweep 0.04,0.05,0.06   # jump heights (m)
     .venv/bin/python bench/bench_fatrop.py --probe            # the standalone structure probes
     .venv/bin/python bench/bench_fatrop.py --width            # fatrop's cost against stage width
+    .venv/bin/python bench/bench_fatrop.py --stage-function [--compile]   # a condensed stage's cost
 
 ``--blasfeo avx2`` runs fatrop on the AVX2 + FMA blasfeo (fatrop_blasfeo; one per process).
 
@@ -141,6 +142,70 @@ def width(N=33, nx=16):
         print(f"| {nu} | {neq} | {nin} | {it} | {float(m.group(1)) / it * 1e3:.2f} ms |")
 
 
+def _time(fn, args, reps) -> float:
+    fn(*args)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        fn(*args)
+    return (time.perf_counter() - t0) / reps
+
+
+def stage_function(compile_: bool = False, reps: int = 50):
+    """What a condensed stage costs to evaluate: one flight segment of the nominal climb
+    (Legendre, d = 3) with its collocation states solved inside the stage (CasADi's
+    ``fast_newton`` rootfinder, 8 Newton steps), so the stage function is x+ = F(x, tau, h).
+    Times, per stage, F's Jacobian and the Hessian of lam' F (what fatrop asks of every stage
+    at every iteration) in CasADi's virtual machine, and with ``compile_`` as C (gcc -O2)."""
+    import subprocess
+
+    from climbopt.problem import Problem
+    from climbopt.spec import load_spec
+
+    pr = Problem(load_spec("runs/nominal.toml", []))
+    sym = pr.ocp.model.sym
+    n, na, d = sym.n, len(sym.actuated), 3
+    f = sym.explicit_dynamics(())
+    C, D, _ = (np.asarray(v) for v in ca.collocation_coeff(ca.collocation_points(d, "legendre")))
+    D = D.ravel()
+    x0, u, h = ca.SX.sym("x0", 2 * n), ca.SX.sym("u", na), ca.SX.sym("h")
+    p, K = ca.SX.sym("p", sym.p.numel()), ca.SX.sym("K", 2 * n, d)
+    X = [x0] + [K[:, r] for r in range(d)]
+    res = [sum(float(C[r, j]) * X[r] for r in range(d + 1)) - h * f(K[:n, j], K[n:, j], u, p)[0]
+           for j in range(d)]
+    G = ca.Function("G", [ca.vec(K), ca.vertcat(x0, u, h, p)], [ca.vertcat(*res)])
+    rf = ca.rootfinder("rf", "fast_newton", G, {"abstol": 1e-12, "max_iter": 8})
+    z, pm = ca.MX.sym("z", 2 * n + na + 1), ca.MX.sym("p", sym.p.numel())
+    lam, Kg = ca.MX.sym("l", 2 * n), ca.MX.sym("Kg", 2 * n * d)
+    Km = ca.reshape(rf(Kg, ca.vertcat(z, pm)), 2 * n, d)
+    xe = float(D[0]) * z[:2 * n] + sum(float(D[r + 1]) * Km[:, r] for r in range(d))
+    fns = {"stage_jac": ca.Function("stage_jac", [z, pm, Kg], [ca.jacobian(xe, z)]),
+           "stage_hess": ca.Function("stage_hess", [z, pm, lam, Kg],
+                                     [ca.hessian(ca.dot(lam, xe), z)[0]])}
+    pval = np.concatenate(pr.backend._pval)
+    zv = np.concatenate([np.full(n, 0.1), np.zeros(n + na), [0.5]])
+    args = {"stage_jac": (zv, pval, np.tile(zv[:2 * n], d)),
+            "stage_hess": (zv, pval, np.ones(2 * n), np.tile(zv[:2 * n], d))}
+    print(f"condensed flight stage: nx = {2 * n}, nu = {na} (+ h), {2 * n * d} collocation "
+          f"states inside")
+    for name, fn in fns.items():
+        print(f"{name}: {_time(fn, args[name], reps) * 1e3:.3f} ms per stage (virtual machine)")
+    if compile_:
+        with tempfile.TemporaryDirectory() as tmp:
+            cg = ca.CodeGenerator("stage.c", {"with_header": False})
+            for fn in fns.values():
+                cg.add(fn)
+            cg.generate(tmp + "/")
+            t0 = time.perf_counter()
+            subprocess.run(["gcc", "-O2", "-fPIC", "-shared", f"{tmp}/stage.c", "-o",
+                            f"{tmp}/stage.so", "-lm"], check=True)
+            print(f"gcc -O2: {time.perf_counter() - t0:.0f} s")
+            for name, fn in fns.items():
+                E = ca.external(name, f"{tmp}/stage.so")
+                err = float(ca.norm_inf(E(*args[name]) - fn(*args[name])))
+                print(f"{name}: {_time(E, args[name], reps * 4) * 1e3:.3f} ms per stage "
+                      f"(compiled; max difference to the virtual machine {err:.1e})")
+
+
 # -- the climb ---------------------------------------------------------------------------------
 #: IPOPT started from fatrop's end point without multipliers: a small barrier and small bound
 #: pushes keep it at that point's optimum (with IPOPT's own mu_init = 0.1 it left the 50 mm
@@ -221,12 +286,19 @@ def main():
     ap.add_argument("--small", action="store_true")
     ap.add_argument("--probe", action="store_true")
     ap.add_argument("--width", action="store_true", help="fatrop's cost against stage width")
+    ap.add_argument("--stage-function", action="store_true",
+                    help="what a condensed stage (collocation solved inside) costs to evaluate")
+    ap.add_argument("--compile", action="store_true",
+                    help="with --stage-function: also compile it with gcc (about 8 minutes)")
     ap.add_argument("--sweep", default="", help="comma-separated jump heights (m)")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--blasfeo", default="bundled", choices=("bundled", "avx2"),
                     help="the blasfeo under fatrop (avx2: set up by python -m "
                          "climbopt_plugins.backends.fatrop_blasfeo); one per process")
     a = ap.parse_args()
+    if a.stage_function:
+        stage_function(a.compile)
+        return
     if a.probe or a.width:
         from climbopt_plugins.backends import fatrop_blasfeo
 
