@@ -236,14 +236,20 @@ def _solve(problem, opts, ws=None):
     return sol, s
 
 
-def point(sets, repeat, spec="runs/nominal.toml", blasfeo="bundled"):
+#: ``--jit``: CasADi compiles the derivatives that fatrop's nlpsol generates (gcc -O1)
+JIT = ["backend.options.jit=true", "backend.options.compiler=shell",
+       'backend.options.jit_options={flags = ["-O1"]}']
+
+
+def point(sets, repeat, spec="runs/nominal.toml", blasfeo="bundled", jit=False):
     from climbopt_plugins.backends import fatrop_stages as fs
 
     from climbopt.problem import Problem
     from climbopt.spec import load_spec
 
     pi = Problem(load_spec(spec, sets))
-    pf = Problem(load_spec(spec, sets + ["backend.solver=fatrop", f"backend.blasfeo={blasfeo}"]))
+    pf = Problem(load_spec(spec, sets + ["backend.solver=fatrop", f"backend.blasfeo={blasfeo}"]
+                           + (JIT if jit else [])))
     rows = {}
     for label, prob in (("ipopt cold", pi), ("fatrop cold", pf)):
         secs = []
@@ -286,6 +292,8 @@ def main():
     ap.add_argument("--small", action="store_true")
     ap.add_argument("--probe", action="store_true")
     ap.add_argument("--width", action="store_true", help="fatrop's cost against stage width")
+    ap.add_argument("--jit", action="store_true",
+                    help="fatrop's derivatives compiled by CasADi's JIT (gcc at every solve)")
     ap.add_argument("--stage-function", action="store_true",
                     help="what a condensed stage (collocation solved inside) costs to evaluate")
     ap.add_argument("--compile", action="store_true",
@@ -307,9 +315,9 @@ def main():
         return
     if a.sweep:
         for dy in a.sweep.split(","):
-            point([f"task.jump_height={float(dy)}"], a.repeat, blasfeo=a.blasfeo)
+            point([f"task.jump_height={float(dy)}"], a.repeat, blasfeo=a.blasfeo, jit=a.jit)
         return
-    point(SMALL if a.small else [], a.repeat, blasfeo=a.blasfeo)
+    point(SMALL if a.small else [], a.repeat, blasfeo=a.blasfeo, jit=a.jit)
 
 
 if __name__ == "__main__":

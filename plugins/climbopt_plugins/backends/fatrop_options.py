@@ -7,8 +7,11 @@ from __future__ import annotations
 FATROP_OPTIONS = ("max_iter", "tol", "acceptable_iter", "mu_init", "print_level", "bound_push",
                   "bound_frac", "compl_inf_tol", "constr_viol_tol", "delta_c_stripe", "delta_w0",
                   "kappa_c", "tau_min", "theta_min")
-#: Options of CasADi's fatrop nlpsol itself (Hessian convexification, structure debug files).
-NLPSOL_OPTIONS = ("convexify_strategy", "convexify_margin", "debug")
+#: Options of CasADi's fatrop nlpsol itself: Hessian convexification, structure debug files, and
+#: CasADi's JIT of the derivatives fatrop's nlpsol generates (``jit = true, compiler = "shell"``:
+#: gcc at every solver construction, 77 s for the small fixture; docs/fatrop.md).
+NLPSOL_OPTIONS = ("convexify_strategy", "convexify_margin", "debug", "jit", "compiler",
+                  "jit_options")
 #: tol 1e-6 with compl_inf_tol 1e-7: the barrier stops at mu = 1e-8, which fatrop reaches on the
 #: climb; at mu = 1e-9 (tol 1e-8) its Riccati steps need a regularisation of 10^1.5-10^2 and the
 #: dual infeasibility stalls near 2e-6 (docs/fatrop.md).
