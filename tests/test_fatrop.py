@@ -175,3 +175,14 @@ def test_fatrop_on_avx2_blasfeo_reaches_the_same_optimum(small):
     assert r["status"] == sb.summary["status"] == "optimal"
     assert r["cot"] == pytest.approx(sb.summary["cot"], rel=1e-6)
     assert "other blasfeo" in r["other"]
+
+
+def test_nlpsol_options_pass_through_and_others_are_listed():
+    pf = Problem(load_spec(NOMINAL, SMALL + ["backend.solver=fatrop"]))
+    opts, ignored = fo.fatrop_options(pf.backend, {"jit": True, "compiler": "shell",
+                                                   "jit_options": {"flags": ["-O1"]},
+                                                   "linear_solver": "ma57", "mu_init": 0.5})
+    assert opts["jit"] is True and opts["compiler"] == "shell"
+    assert opts["jit_options"] == {"flags": ["-O1"]}
+    assert opts["fatrop"]["mu_init"] == 0.5
+    assert ignored == ["linear_solver"]
