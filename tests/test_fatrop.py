@@ -186,3 +186,10 @@ def test_nlpsol_options_pass_through_and_others_are_listed():
     assert opts["jit_options"] == {"flags": ["-O1"]}
     assert opts["fatrop"]["mu_init"] == 0.5
     assert ignored == ["linear_solver"]
+
+
+def test_activate_without_proc_maps_reports_unknown(monkeypatch):
+    """Where /proc/self/maps cannot be read (not Linux), the bundled fatrop still loads and the
+    blasfeo in use is reported as unknown."""
+    monkeypatch.setattr(fb, "loaded", lambda: [])
+    assert fb.activate("bundled") == "unknown"

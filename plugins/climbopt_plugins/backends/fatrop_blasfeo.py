@@ -100,28 +100,36 @@ def activate(choice: str) -> str:
     why = problem(choice)
     if why:
         raise RuntimeError(f"backend.blasfeo: {why}")
-    ours = str(folder())
-    libs = [p for p in loaded() if "libblasfeo" in p]
-    plugin = [p for p in loaded() if "nlpsol_fatrop" in p]
-    if plugin:
-        mine = plugin[0].startswith(ours + os.sep)
-        if mine != (choice == "avx2"):
-            raise RuntimeError(
-                f"backend.blasfeo = {choice!r}: this process has loaded fatrop on the other "
-                f"blasfeo already ({plugin[0]}); one process loads one fatrop, so solve this "
-                f"spec in a new process")
-        return next((p for p in libs if os.path.dirname(p) == os.path.dirname(plugin[0])),
-                    libs[0] if libs else "unknown")
+    in_use = _in_use(choice)
+    if in_use is not None:
+        return in_use
     if choice == "avx2":
         old = ca.GlobalOptions.getCasadiPath()
-        ca.GlobalOptions.setCasadiPath(ours)
+        ca.GlobalOptions.setCasadiPath(str(folder()))
         try:
             ca.load_nlpsol("fatrop")
         finally:
             ca.GlobalOptions.setCasadiPath(old)
     else:
         ca.load_nlpsol("fatrop")
-    return activate(choice)
+    return _in_use(choice) or "unknown"  # unknown: no /proc/self/maps to read
+
+
+def _in_use(choice: str) -> str | None:
+    """The blasfeo of the fatrop plugin this process has loaded, None if it has none (or the
+    maps cannot be read); RuntimeError if that plugin is not the chosen build."""
+    maps = loaded()
+    plugin = [p for p in maps if "nlpsol_fatrop" in p]
+    if not plugin:
+        return None
+    if plugin[0].startswith(str(folder()) + os.sep) != (choice == "avx2"):
+        raise RuntimeError(
+            f"backend.blasfeo = {choice!r}: this process has loaded fatrop on the other "
+            f"blasfeo already ({plugin[0]}); one process loads one fatrop, so solve this "
+            f"spec in a new process")
+    libs = [p for p in maps if "libblasfeo" in p]
+    return next((p for p in libs if os.path.dirname(p) == os.path.dirname(plugin[0])),
+                libs[0] if libs else "unknown")
 
 
 # -- set-up ---------------------------------------------------------------------------------
