@@ -98,6 +98,12 @@ def probe():
 WIDTHS = ((20, 0, 18), (40, 14, 18), (60, 30, 18), (94, 55, 30))  # (nu, neq, nin) per stage
 
 
+def search_dir_seconds(log: str) -> float:
+    """fatrop's "compute search dir" seconds from its timing table (nan if there is none)."""
+    m = re.search(r"compute search dir\s+([\d.]+)", log)
+    return float(m.group(1)) if m else float("nan")
+
+
 def width(N=33, nx=16):
     """fatrop's search-direction time per iteration (its timing table) on a synthetic OCP with
     the climb's stage count and state size, against the controls nu and the equality (neq) and
@@ -137,9 +143,9 @@ def width(N=33, nx=16):
             log = Path(tmp) / "fatrop.log"
             with _stdout_to(str(log)):
                 S(x0=0.1, lbg=lbg, ubg=ubg)
-            m = re.search(r"compute search dir\s+([\d.]+)", log.read_text())
+            sd = search_dir_seconds(log.read_text())
         it = S.stats()["iter_count"]
-        print(f"| {nu} | {neq} | {nin} | {it} | {float(m.group(1)) / it * 1e3:.2f} ms |")
+        print(f"| {nu} | {neq} | {nin} | {it} | {sd / it * 1e3:.2f} ms |")
 
 
 def _time(fn, args, reps) -> float:
@@ -231,8 +237,7 @@ def _solve(problem, opts, ws=None):
     ev = sum(float(res.stats.get(k, 0.0)) for k in EVAL_KEYS)
     s["blasfeo"] = res.stats.get("blasfeo", "-")
     s["s_per_it_no_eval"] = (res.solve_seconds - ev) / max(res.iterations, 1)
-    m = re.search(r"compute search dir\s+([\d.]+)", text)
-    s["search_dir_per_it"] = float(m.group(1)) / max(res.iterations, 1) if m else float("nan")
+    s["search_dir_per_it"] = search_dir_seconds(text) / max(res.iterations, 1)
     return sol, s
 
 

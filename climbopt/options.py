@@ -107,6 +107,8 @@ def build(cls: type, table: typing.Mapping[str, Any], field: str) -> Any:
         kwargs[key] = check_value(value, hints[key], f"{field}.{key}", fields[key].metadata)
     try:
         return cls(**kwargs)
+    except SpecError:
+        raise  # already names its field (e.g. backend.blasfeo from __post_init__)
     except (TypeError, ValueError) as exc:
         raise SpecError(field, str(exc)) from None
 

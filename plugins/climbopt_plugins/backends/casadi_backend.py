@@ -32,6 +32,7 @@ import numpy as np
 
 from climbopt import hookimpl
 from climbopt.backend_result import BackendResult
+from climbopt.errors import SpecError
 from climbopt.interfaces import Backend
 from climbopt.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt.ipopt import WARM_START
@@ -51,11 +52,11 @@ class CasadiOptions:
         from climbopt_plugins.backends import fatrop_blasfeo
 
         if self.blasfeo != "bundled" and self.solver != "fatrop":
-            raise ValueError(f"backend.blasfeo = {self.blasfeo!r} applies to solver = 'fatrop' "
-                             f"only; solver is {self.solver!r}")
+            raise SpecError("backend.blasfeo", f"{self.blasfeo!r} applies to solver = 'fatrop' "
+                                               f"only; solver is {self.solver!r}")
         why = fatrop_blasfeo.problem(self.blasfeo)
         if why:
-            raise ValueError(f"backend.blasfeo: {why}")
+            raise SpecError("backend.blasfeo", why)
         # $CLIMBOPT_CODEGEN overrides ``codegen``: a bad value is bad input, caught with the
         # spec (exit 2, nothing written), not in the middle of a run
         from climbopt_plugins.backends import codegen
