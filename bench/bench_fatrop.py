@@ -164,8 +164,8 @@ def stage_function(compile_: bool = False, reps: int = 50):
     at every iteration) in CasADi's virtual machine, and with ``compile_`` as C (gcc -O2)."""
     import subprocess
 
-    from climbopt.problem import Problem
-    from climbopt.spec import load_spec
+    from climbopt.problem.spec import load_spec
+    from climbopt.runs.problem import Problem
 
     pr = Problem(load_spec("runs/nominal.toml", []))
     sym = pr.ocp.model.sym
@@ -249,8 +249,8 @@ JIT = ["backend.options.jit=true", "backend.options.compiler=shell",
 def point(sets, repeat, spec="runs/nominal.toml", blasfeo="bundled", jit=False):
     from climbopt_plugins.backends import fatrop_stages as fs
 
-    from climbopt.problem import Problem
-    from climbopt.spec import load_spec
+    from climbopt.problem.spec import load_spec
+    from climbopt.runs.problem import Problem
 
     pi = Problem(load_spec(spec, sets))
     pf = Problem(load_spec(spec, sets + ["backend.solver=fatrop", f"backend.blasfeo={blasfeo}"]

@@ -14,8 +14,8 @@ import argparse
 import statistics
 import time
 
-from climbopt.compare import DEFAULT_BACKENDS, DEFAULT_TRANSCRIPTIONS, pair_specs
-from climbopt.problem import Problem
+from climbopt.runs.problem import Problem
+from climbopt.studies.compare import DEFAULT_BACKENDS, DEFAULT_TRANSCRIPTIONS, pair_specs
 
 SMALL = ["phases.segments=4", "task.jump_height=0.04", "task.stride_time=0.14"]
 

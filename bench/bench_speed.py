@@ -19,7 +19,7 @@
 - sweep1000: `climbopt sweep bench/sweep_1000.toml` (dy x dt x r, 1000 points), tracked into
   a scratch store: wall time, statuses, iterations.
 - pairs: bench/bench_pairs.py (every transcription x backend pair, ratios).
-- multistart: every named guess on the nominal problem, in parallel (climbopt.multistart).
+- multistart: every named guess on the nominal problem, in parallel (climbopt.studies.multistart).
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def _solve(spec, fresh_derivatives: bool = True):
     derived earlier in the process (block templates and the expanded-NLP cache)."""
     from climbopt_plugins.backends import blocks, casadi_backend
 
-    from climbopt.problem import Problem
+    from climbopt.runs.problem import Problem
 
     if fresh_derivatives:
         casadi_backend._DERIVATIVES.clear()
@@ -88,7 +88,7 @@ def _solve(spec, fresh_derivatives: bool = True):
 
 def compile_blocks(spec_path: str = SPEC, overrides=()) -> float:
     """Compile the spec's repeated blocks into the (benchmark's) cache; seconds taken."""
-    from climbopt.spec import load_spec
+    from climbopt.problem.spec import load_spec
 
     os.environ["CLIMBOPT_CODEGEN"] = "wait"
     try:
@@ -110,7 +110,7 @@ def eval_share(r) -> float:
 
 # ----------------------------------------------------------------------------------------------
 def bench_nominal(repeat: int) -> None:
-    from climbopt.spec import load_spec
+    from climbopt.problem.spec import load_spec
 
     print("## Nominal (casadi / collocation)\n")
     exe = str(Path(sys.executable).with_name("climbopt"))
@@ -172,8 +172,9 @@ def bench_nominal(repeat: int) -> None:
 
 
 def bench_model_cache(repeat: int) -> None:
-    code = ("import time,sys;t=time.perf_counter();from climbopt import mechanics as m;"
-            "from climbopt.registry import registry;mo=registry().get('morphology','tail')();"
+    code = ("import time,sys;t=time.perf_counter();from climbopt.mechanics import derive as m;"
+            "from climbopt.plugin.registry import registry;"
+            "mo=registry().get('morphology','tail')();"
             "t1=time.perf_counter();sm=m.symbolic_model(mo);t2=time.perf_counter();"
             "print(t2-t1, m.DERIVATIONS)")
     res = {"derived (cache off)": [], "loaded from disk": []}
@@ -192,8 +193,8 @@ def bench_model_cache(repeat: int) -> None:
 
 # ----------------------------------------------------------------------------------------------
 def bench_growth(segments: list[int], sets: list[str] = ()) -> None:
-    from climbopt.problem import Problem
-    from climbopt.spec import load_spec
+    from climbopt.problem.spec import load_spec
+    from climbopt.runs.problem import Problem
 
     what = ", ".join(sets) if sets else "casadi / collocation, compiled blocks"
     print(f"## Cost growth with the mesh (nominal, {what})\n")
@@ -253,9 +254,9 @@ def _timing(text: str, key: str) -> float:
 
 # ----------------------------------------------------------------------------------------------
 def _sweep(jobs: int, continuation: bool, out: Path, chains: int | None = None):
-    from climbopt.spec import read_toml
-    from climbopt.sweep import plan
-    from climbopt.sweep_run import run_sweep
+    from climbopt.problem.spec import read_toml
+    from climbopt.studies.sweep import run_sweep
+    from climbopt.studies.sweep_plan import plan
 
     data = read_toml(SPEC)
     dys = [round(0.040 + i * (0.066 - 0.040) / 15, 6) for i in range(16)]
@@ -358,9 +359,9 @@ def bench_pairs(repeat: int) -> None:
 
 
 def bench_multistart(jobs: int) -> None:
-    from climbopt.guess import STRATEGIES
-    from climbopt.multistart import multistart
-    from climbopt.spec import load_spec
+    from climbopt.nlp.guess import STRATEGIES
+    from climbopt.problem.spec import load_spec
+    from climbopt.studies.multistart import multistart
 
     print("## Multi-start on the nominal problem (every named guess, in parallel)\n")
     guesses = list(STRATEGIES)

@@ -11,7 +11,7 @@ Public API::
 
 from __future__ import annotations
 
-from climbopt.hookspecs import hookimpl
+from climbopt.plugin.hookspecs import hookimpl
 
 __version__ = "0.1.0"
 
@@ -20,8 +20,8 @@ __all__ = ["hookimpl", "morphology", "plugins", "load_spec", "run", "Solution", 
 
 def morphology(name: str, **param_overrides: float):
     """The registered morphology ``name`` with its parameters (SI) overridden."""
-    from climbopt.model import Model
-    from climbopt.registry import registry
+    from climbopt.mechanics.model import Model
+    from climbopt.plugin.registry import registry
 
     cls = registry().get("morphology", name)
     return Model(cls(), param_overrides)
@@ -29,27 +29,27 @@ def morphology(name: str, **param_overrides: float):
 
 def plugins() -> dict[str, list[str]]:
     """Registered plugin names by kind."""
-    from climbopt.registry import registry
+    from climbopt.plugin.registry import registry
 
     reg = registry()
     return {kind: reg.names(kind) for kind in reg.plugins}
 
 
 def load_spec(path, overrides=()):
-    from climbopt.spec import load_spec as _load
+    from climbopt.problem.spec import load_spec as _load
 
     return _load(path, overrides)
 
 
 def run(spec, out=None, **kw):
-    from climbopt.runner import run as _run
+    from climbopt.runs.runner import run as _run
 
     return _run(spec, out=out, **kw)
 
 
 def __getattr__(name):
     if name == "Solution":
-        from climbopt.solution import Solution
+        from climbopt.runs.solution import Solution
 
         return Solution
     raise AttributeError(name)

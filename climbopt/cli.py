@@ -58,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--specs", type=Path, default=Path("runs"), help="folder of the specs")
     rp.add_argument("--jobs", type=int, default=None, help="parallel workers for the sweeps")
     rp.add_argument("--no-track", action="store_true", help="do not log to MLflow")
-    from climbopt.compare import add_parser as _compare
+    from climbopt.studies.compare import add_parser as _compare
 
     _compare(sub)
     v = sub.add_parser("validate", help="validate a spec and print it resolved")
@@ -69,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
         _birds = None
     if _birds is not None:
         _birds(sub)
-    from climbopt.ui import add_parser as _ui
+    from climbopt.tracking.ui import add_parser as _ui
 
     _ui(sub)
     return ap
@@ -108,12 +108,12 @@ def main(argv=None) -> int:
         if args.command == "validate":
             import json
 
-            from climbopt.spec import load_spec
+            from climbopt.problem.spec import load_spec
 
             print(json.dumps(load_spec(args.spec, args.overrides).to_dict(), indent=2))
             return 0
         if args.command == "compare":
-            from climbopt.compare import main_compare
+            from climbopt.studies.compare import main_compare
 
             return main_compare(args)
         if args.command == "run":
@@ -121,7 +121,7 @@ def main(argv=None) -> int:
         if args.command == "sweep":
             return _sweep(args)
         if args.command == "report":
-            from climbopt.report import report
+            from climbopt.studies.report import report
 
             code, page = report(args.out, args.specs, args.jobs, track=not args.no_track)
             print(f"saved         {page}")
@@ -131,7 +131,7 @@ def main(argv=None) -> int:
 
             return main_birds(args)
         if args.command == "ui":
-            from climbopt.ui import main_ui
+            from climbopt.tracking.ui import main_ui
 
             return main_ui(args)
     except SpecError as exc:
@@ -142,7 +142,7 @@ def main(argv=None) -> int:
 
 
 def _plugins() -> int:
-    from climbopt.registry import registry
+    from climbopt.plugin.registry import registry
 
     reg = registry()
     infos = [i for table in reg.plugins.values() for _, i in sorted(table.items())]
@@ -157,16 +157,16 @@ def _plugins() -> int:
 
 
 def _run(args) -> int:
-    from climbopt.runner import check_out, run
-    from climbopt.spec import load_spec
-    from climbopt.status import exit_code
+    from climbopt.nlp.status import exit_code
+    from climbopt.problem.spec import load_spec
+    from climbopt.runs.runner import check_out, run
 
     spec = load_spec(args.spec, args.overrides)
     if args.out is not None:
         check_out(args.out)
     try:
         if args.multistart is not None:
-            from climbopt.multistart import run_multistart
+            from climbopt.studies.multistart import run_multistart
 
             sol, folder = run_multistart(spec, args.multistart, args.out,
                                          track=not args.no_track, figures=not args.no_figures)
@@ -181,10 +181,10 @@ def _run(args) -> int:
 
 
 def _sweep(args) -> int:
-    from climbopt.executor import default_workers
-    from climbopt.spec import read_toml
-    from climbopt.sweep import plan
-    from climbopt.sweep_run import check_sweep_out, default_sweep_out, exit_code, run_sweep
+    from climbopt.problem.spec import read_toml
+    from climbopt.studies.executor import default_workers
+    from climbopt.studies.sweep import check_sweep_out, default_sweep_out, exit_code, run_sweep
+    from climbopt.studies.sweep_plan import plan
 
     if args.jobs is not None and args.jobs < 1:
         raise SpecError("--jobs", f"must be >= 1; got {args.jobs}")
@@ -196,7 +196,7 @@ def _sweep(args) -> int:
                           default_sweep_out(pl.points[0].spec), args.resume)
     executor = None
     if args.scheduler:  # Dask: chains follow the cluster's workers (docs/cluster.md)
-        from climbopt.executor import DaskExecutor
+        from climbopt.studies.executor import DaskExecutor
 
         executor = DaskExecutor(args.scheduler, jobs=args.jobs)
         jobs = executor.workers

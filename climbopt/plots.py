@@ -12,8 +12,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Ellipse  # noqa: E402
 
-from climbopt.model import Model  # noqa: E402
-from climbopt.solution import Solution  # noqa: E402
+from climbopt.mechanics.model import Model  # noqa: E402
+from climbopt.runs.solution import Solution  # noqa: E402
 
 
 def _flight_spans(sol: Solution, phases):
@@ -125,8 +125,8 @@ def sweep_plot(plan, rows, path: Path) -> Path:
     if first == "task.jump_height" and "task.stride_time" not in axes:
         spec = plan.points[0].spec
         dt = spec.task.stride_time
-        from climbopt.model import Model
-        from climbopt.registry import registry
+        from climbopt.mechanics.model import Model
+        from climbopt.plugin.registry import registry
 
         g = Model(registry().get("morphology", spec.morphology.name)(),
                   spec.morphology.params).params["g"]

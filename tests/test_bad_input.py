@@ -88,7 +88,7 @@ def test_output_path_that_is_a_file_for_many_point_commands(cmd, tmp_path, store
 def test_solution_files_are_read_without_pickle(tmp_path):
     import numpy as np
 
-    from climbopt.solution import Solution
+    from climbopt.runs.solution import Solution
 
     np.savez(tmp_path / "solution.npz", schema_version=np.array(1),
              q=np.array([object()], dtype=object))

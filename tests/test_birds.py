@@ -234,7 +234,7 @@ def test_stabilise_recovers_known_drift(tmp_path):
 
 
 def _fake_run(folder):
-    from climbopt.solution import SCHEMA_VERSION, Solution
+    from climbopt.runs.solution import SCHEMA_VERSION, Solution
 
     t = np.linspace(0, 0.1375, 31)
     u = t / t[-1]

@@ -14,10 +14,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from climbopt.compare import pair_data
-from climbopt.problem import Problem
-from climbopt.registry import registry
-from climbopt.spec import apply_overrides, load_spec, read_toml, validate
+from climbopt.plugin.registry import registry
+from climbopt.problem.spec import apply_overrides, load_spec, read_toml, validate
+from climbopt.runs.problem import Problem
+from climbopt.studies.compare import pair_data
 
 NOMINAL = str(Path(__file__).resolve().parent.parent / "runs" / "nominal.toml")
 SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]

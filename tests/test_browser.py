@@ -1,5 +1,5 @@
 """The experiment browser end to end (docs/ui.md): a fresh nominal run (few segments) into a
-temporary store, ``climbopt.ui.start_server`` on a free loopback port, Debian's chromium
+temporary store, ``climbopt.tracking.ui.start_server`` on a free loopback port, Debian's chromium
 (headless, driven by selenium through Debian's chromedriver) reading the rendered page.
 
 Not skipped: without chromium the test fails and says how to install it (CI does, .ci/run).
@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 from climbopt.cli import main
-from climbopt.ui import free_port, start_server, stop_server
+from climbopt.tracking.ui import free_port, start_server, stop_server
 
 REPO = Path(__file__).resolve().parents[1]
 NOMINAL = REPO / "runs" / "nominal.toml"
@@ -86,7 +86,7 @@ def fresh_run(tmp_path, monkeypatch):
                  "--set", "phases.segments=4", "--set", "task.jump_height=0.04",
                  "--set", "task.stride_time=0.14", "--set", "experiment.name=browser-test"])
     assert code == 0
-    from climbopt.tracking import client
+    from climbopt.tracking.store import client
 
     c = client(store)
     exp = c.get_experiment_by_name("browser-test")

@@ -8,7 +8,7 @@ import csv
 import pytest
 
 from climbopt.cli import main
-from climbopt.compare import XCHECK_RTOL
+from climbopt.studies.compare import XCHECK_RTOL
 
 SMALL = ["--set", "phases.segments=4", "--set", "task.jump_height=0.04",
          "--set", "task.stride_time=0.14"]
@@ -55,7 +55,7 @@ def test_compare_bad_pair_exits_2_before_solving(tmp_path):
 
 def test_compare_tracks_parent_and_children(tmp_path, monkeypatch):
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
-    from climbopt.tracking import client
+    from climbopt.tracking.store import client
 
     out = tmp_path / "cmp"
     code = main(["compare", "runs/nominal.toml", "--out", str(out), "--no-cross-check",

@@ -11,7 +11,7 @@ import inspect
 
 import pluggy
 
-from climbopt import hookspecs
+from climbopt.plugin import hookspecs
 from climbopt.testing import *  # noqa: F403
 from climbopt.testing import CONTRACTS, TESTS
 
@@ -24,7 +24,7 @@ def _hook_names() -> list[str]:
 
 def test_every_hook_specification_has_a_conformance_test():
     hooks = _hook_names()
-    assert hooks, "no hook specifications found in climbopt.hookspecs"
+    assert hooks, "no hook specifications found in climbopt.plugin.hookspecs"
     assert set(hooks) == set(hookspecs.KINDS.values())
     missing = [h for h in hooks if not CONTRACTS.get(h)]
     assert not missing, f"hook specifications without a conformance test: {missing}"

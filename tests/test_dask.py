@@ -20,7 +20,7 @@ pytest.importorskip("distributed")
 
 from climbopt.cli import main  # noqa: E402
 from climbopt.errors import SpecError  # noqa: E402
-from climbopt.executor import DaskExecutor, is_worker_death  # noqa: E402
+from climbopt.studies.executor import DaskExecutor, is_worker_death  # noqa: E402
 
 SPEC = ('[experiment]\nname = "sweep3dask"\n[task]\nstride_time = 0.14\n'
         '[phases]\nsegments = 4\n'
@@ -128,7 +128,7 @@ def test_separate_scheduler_gives_the_same_cot_and_the_driver_logs(spec_file, lo
     assert main(["sweep", str(spec_file), "--scheduler", cluster, "--jobs", "2",
                  "--out", str(out)]) == 0
     assert _same(_rows(out)) == _same(local_rows)
-    from climbopt.tracking import client
+    from climbopt.tracking.store import client
 
     c = client(uri)
     runs = c.search_runs([c.get_experiment_by_name("sweep3dask").experiment_id])
@@ -139,7 +139,7 @@ def test_separate_scheduler_gives_the_same_cot_and_the_driver_logs(spec_file, lo
 
 
 def test_bad_address_exits_2_and_writes_nothing(spec_file, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr("climbopt.executor.CONNECT_TIMEOUT", 2.0)
+    monkeypatch.setattr("climbopt.studies.executor.CONNECT_TIMEOUT", 2.0)
     out = tmp_path / "out"
     t0 = time.perf_counter()
     assert main(["sweep", str(spec_file), "--scheduler", f"tcp://127.0.0.1:{_free_port()}",
@@ -154,7 +154,7 @@ def _boom():
 
 
 def test_submit_refuses_what_cannot_be_pickled(cluster):
-    from climbopt.sweep_run import solve_point
+    from climbopt.studies.sweep import solve_point
 
     with DaskExecutor(cluster) as ex:
         assert ex.workers == 2

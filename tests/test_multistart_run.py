@@ -26,13 +26,13 @@ def test_multistart_run_keeps_the_best_and_logs_every_guess(tmp_path, monkeypatc
     assert s["status"] == "optimal" and abs(s["cot"] - min(optimal)) <= 1e-6 * min(optimal)
     assert s["spec"]["initial_guess"]["from"].endswith(
         [r["folder"] for r in rows if r["best"] == "True"][0])
-    from climbopt.tracking import client
+    from climbopt.tracking.store import client
 
     c = client(uri)
     exp = c.get_experiment_by_name("multistart")
     runs = c.search_runs([exp.experiment_id])
     kids = [r for r in runs if r.data.tags.get("mlflow.parentRunId") == s["mlflow_run_id"]]
-    assert sorted(r.data.tags["climbopt.guess"] for r in kids) == ["default", "hold"]
+    assert sorted(r.data.tags["climbopt.nlp.guess"] for r in kids) == ["default", "hold"]
     assert all("cot" in r.data.metrics for r in kids)
 
 

@@ -13,10 +13,10 @@ import pytest
 
 import climbopt
 from climbopt.cli import main
-from climbopt.problem import Problem
-from climbopt.solution import Solution
-from climbopt.spec import load_spec
-from climbopt.verify import resimulate
+from climbopt.problem.spec import load_spec
+from climbopt.runs.problem import Problem
+from climbopt.runs.solution import Solution
+from climbopt.runs.verify import resimulate
 
 NOMINAL = "runs/nominal.toml"
 TOL = 1e-6  # SI
@@ -123,7 +123,7 @@ def test_solution_round_trip(solved, tmp_path):
 def store(tmp_path, monkeypatch):
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
-    from climbopt.tracking import client
+    from climbopt.tracking.store import client
 
     return client(uri)
 

@@ -9,12 +9,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from climbopt.compare import pair_data
 from climbopt.errors import SpecError
-from climbopt.problem import Problem
-from climbopt.registry import registry
-from climbopt.spec import apply_overrides, read_toml, validate
-from climbopt.verify import resimulate
+from climbopt.plugin.registry import registry
+from climbopt.problem.spec import apply_overrides, read_toml, validate
+from climbopt.runs.problem import Problem
+from climbopt.runs.verify import resimulate
+from climbopt.studies.compare import pair_data
 
 NOMINAL = "runs/nominal.toml"
 SMALL = ["phases.segments=4", "task.jump_height=0.04", "task.stride_time=0.14"]

@@ -11,9 +11,9 @@ import pytest
 
 import climbopt
 from climbopt import hookimpl
-from climbopt import registry as reg_mod
 from climbopt.cli import main
-from climbopt.interfaces import Morphology, PhaseSequence
+from climbopt.plugin import registry as reg_mod
+from climbopt.plugin.interfaces import Morphology, PhaseSequence
 
 
 class _Dist:

@@ -8,7 +8,7 @@ import pytest
 
 import climbopt
 from climbopt.errors import SpecError
-from climbopt.spec import apply_overrides, load_spec, validate
+from climbopt.problem.spec import apply_overrides, load_spec, validate
 
 
 def _err(data, overrides=()) -> SpecError:

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
-from climbopt import mechanics
-from climbopt.registry import registry
+from climbopt.mechanics import derive as mechanics
+from climbopt.plugin.registry import registry
 
 NOMINAL = str(Path(__file__).resolve().parent.parent / "runs" / "nominal.toml")
-CODE = ("from climbopt import mechanics as m; from climbopt.registry import registry;"
+CODE = ("from climbopt.mechanics import derive as m; from climbopt.plugin.registry import registry;"
         "sm = m.symbolic_model(registry().get('morphology', 'tail')());"
         "print(m.DERIVATIONS, sm.from_disk_cache)")
 
@@ -79,8 +79,8 @@ def test_cache_off_and_corrupt_file(tmp_path, monkeypatch):
 def test_derivative_cache_same_result():
     from climbopt_plugins.backends import casadi_backend
 
-    from climbopt.problem import Problem
-    from climbopt.spec import load_spec
+    from climbopt.problem.spec import load_spec
+    from climbopt.runs.problem import Problem
 
     spec = load_spec(NOMINAL, ["phases.segments=3", "task.jump_height=0.04",
                                "task.stride_time=0.14", "backend.derivatives=expanded"])
@@ -95,8 +95,8 @@ def test_derivative_cache_same_result():
 
 
 def test_multistart_picks_best_and_logs_all(tmp_path, monkeypatch):
-    from climbopt import multistart as ms
-    from climbopt.spec import load_spec
+    from climbopt.problem.spec import load_spec
+    from climbopt.studies import multistart as ms
 
     spec = load_spec(NOMINAL, ["phases.segments=3", "task.jump_height=0.04",
                                            "task.stride_time=0.14"])
@@ -131,8 +131,8 @@ def test_multistart_picks_best_and_logs_all(tmp_path, monkeypatch):
 
 
 def test_multistart_real_solves(tmp_path):
-    from climbopt.multistart import multistart
-    from climbopt.spec import load_spec
+    from climbopt.problem.spec import load_spec
+    from climbopt.studies.multistart import multistart
 
     spec = load_spec(NOMINAL, ["phases.segments=3", "task.jump_height=0.04",
                                            "task.stride_time=0.14"])
@@ -144,9 +144,9 @@ def test_multistart_real_solves(tmp_path):
 
 
 def test_linear_guess_is_deterministic():
-    from climbopt.guess import STRATEGIES
-    from climbopt.problem import Problem
-    from climbopt.spec import load_spec
+    from climbopt.nlp.guess import STRATEGIES
+    from climbopt.problem.spec import load_spec
+    from climbopt.runs.problem import Problem
 
     assert "linear" in STRATEGIES
     spec = load_spec(NOMINAL, ["phases.segments=3",

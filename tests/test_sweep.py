@@ -9,7 +9,7 @@ import pytest
 
 from climbopt.cli import main
 from climbopt.errors import SpecError
-from climbopt.sweep import plan
+from climbopt.studies.sweep_plan import plan
 
 BASE = {"experiment": {"name": "sweep3"}, "task": {"stride_time": 0.14},
         "phases": {"segments": 4}}
@@ -101,7 +101,7 @@ def test_three_point_parallel_sweep_twice(tmp_path, monkeypatch):
     assert [r["status"] for r in a] == ["optimal", "optimal", "infeasible"]
     assert [r["cot"] for r in a[:2]] == [r["cot"] for r in b[:2]]  # bit for bit, as text
     assert (tmp_path / "a" / "sweep.png").is_file()
-    from climbopt.tracking import client
+    from climbopt.tracking.store import client
 
     c = client(uri)
     exp = c.get_experiment_by_name("sweep3")

@@ -16,12 +16,12 @@ from pathlib import Path
 
 import pytest
 
-from climbopt.executor import RenewingPool, is_worker_death
-from climbopt.spec import validate
-from climbopt.sweep import plan
-from climbopt.sweep_run import exit_code, run_sweep
+from climbopt.problem.spec import validate
+from climbopt.studies.executor import RenewingPool, is_worker_death
+from climbopt.studies.sweep import exit_code, run_sweep
+from climbopt.studies.sweep_plan import plan
 from climbopt.testing.faults import answer, die, die_on
-from climbopt.tracking import client
+from climbopt.tracking.store import client
 
 BASE = {"task": {"stride_time": 0.14}, "phases": {"segments": 3}}
 METRICS = ("cot", "iterations", "solve_seconds", "build_seconds", "max_violation",
@@ -197,7 +197,7 @@ def test_external_sigkill_of_a_worker_loses_no_point(tmp_path):
 
 
 def test_same_spec_twice_gives_the_same_cot():
-    from climbopt.problem import Problem
+    from climbopt.runs.problem import Problem
 
     spec = validate({**BASE, "task": {"stride_time": 0.14, "jump_height": 0.04}})
     a = Problem(spec).solve({"print_level": 0}).summary["cot"]
@@ -207,7 +207,7 @@ def test_same_spec_twice_gives_the_same_cot():
 
 def test_background_run_logs_in_order_and_reports_errors(tmp_path):
     """The run's tracking process: params, metrics, artifacts and end land in the store."""
-    from climbopt.tracking import BackgroundRun
+    from climbopt.tracking.store import BackgroundRun
 
     uri = f"sqlite:///{tmp_path / 'bg.db'}"
     run = BackgroundRun("background", run_name="r", tags={"t": "1"}, uri=uri)

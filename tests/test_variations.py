@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from climbopt.runner import run
-from climbopt.spec import load_spec
+from climbopt.problem.spec import load_spec
+from climbopt.runs.runner import run
 
 EASY = ["task.jump_height=0.04", "task.stride_time=0.14"]
 
@@ -49,8 +49,8 @@ def test_more_damping_does_not_lower_cot(tail_cot, tmp_path):
 
 
 def test_sweep_specs_plan():
-    from climbopt.spec import read_toml
-    from climbopt.sweep import plan
+    from climbopt.problem.spec import read_toml
+    from climbopt.studies.sweep_plan import plan
 
     jh = plan(read_toml("runs/jump_height.toml"), workers=2)
     dys = [p.values["task.jump_height"] for p in jh.points]

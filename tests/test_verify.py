@@ -1,4 +1,4 @@
-"""Re-simulation (climbopt.verify, CVODES through CasADi) against an independent integration of
+"""Re-simulation (climbopt.runs.verify, CVODES through CasADi) against an independent integration of
 the model's own forward dynamics (eq. 10 via Model.forward_dynamics, scipy's DOP853), and its
 failure path."""
 
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from climbopt import verify
-from climbopt.problem import Problem
-from climbopt.spec import load_spec
+from climbopt.problem.spec import load_spec
+from climbopt.runs import verify
+from climbopt.runs.problem import Problem
 
 NOMINAL = str(Path(__file__).resolve().parent.parent / "runs" / "nominal.toml")
 SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]

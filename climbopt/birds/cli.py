@@ -124,7 +124,7 @@ def _validate_args(args) -> None:
 
 
 def _load_overlay(run_dir: Path):
-    from climbopt.solution import Solution
+    from climbopt.runs.solution import Solution
 
     try:
         sol = Solution.load(run_dir)
@@ -225,7 +225,7 @@ def _print_table(jumps: list[Jump], summary: dict[str, Any], out: Path) -> None:
 
 
 def _track(out: Path, jumps: list[Jump], summary: dict[str, Any], args) -> None:
-    from climbopt.tracking import log_run
+    from climbopt.tracking.store import log_run
 
     metrics: dict[str, float] = {}
     for k in ("flight_start_fraction_mean", "flight_end_fraction_mean", "peak_pitch_deg_mean",

@@ -20,7 +20,8 @@ Use it from a plugin package's tests (see docs/plugins.md)::
     # test_climbopt_conformance.py: the test functions (and fixtures)
     from climbopt.testing import *  # noqa: F401,F403
 
-``CONTRACTS`` maps each hook name of climbopt.hookspecs to the tests of the plugins it registers.
+``CONTRACTS`` maps each hook name of climbopt.plugin.hookspecs to the tests of the plugins it
+registers.
 """
 
 from __future__ import annotations

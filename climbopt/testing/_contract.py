@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-#: hook name (climbopt.hookspecs) -> the conformance tests of plugins registered through it
+#: hook name (climbopt.plugin.hookspecs) -> the conformance tests of plugins registered through it
 CONTRACTS: dict[str, list[Callable]] = {}
 
 

@@ -1,7 +1,7 @@
 """Fault injection for tests of the sweep machinery (not used by any command).
 
-``die_on(hashes)`` is a point function for :func:`climbopt.sweep_run.run_sweep` that kills its own
-worker process (SIGKILL, as the OOM killer would) whenever it is given a point whose resolved
+``die_on(hashes)`` is a point function for :func:`climbopt.studies.sweep.run_sweep` that kills its
+own worker process (SIGKILL, as the OOM killer would) whenever it is given a point whose resolved
 spec hash is in ``hashes``, and solves every other point normally. ``die`` kills the worker
 that runs it, ``answer`` returns its argument: the two tasks of the executor tests.
 """
@@ -14,7 +14,7 @@ import signal
 
 
 def _die_or_solve(hashes: frozenset[str], spec, folder: str, warm_folder: str | None):
-    from climbopt.sweep_run import solve_point
+    from climbopt.studies.sweep import solve_point
 
     if spec.hash() in hashes:
         os.kill(os.getpid(), signal.SIGKILL)

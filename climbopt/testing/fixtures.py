@@ -55,7 +55,7 @@ def morphology_name(request) -> str:
 
 @pytest.fixture(scope="module")
 def morphology_model(morphology_name):
-    """The morphology at its default parameters (climbopt.model.Model, SI)."""
+    """The morphology at its default parameters (climbopt.mechanics.model.Model, SI)."""
     return climbopt.morphology(morphology_name)
 
 
@@ -81,7 +81,7 @@ def backend_name(request) -> str:
 
 def small_spec(**names_by_kind: str):
     """The small problem's spec with the given plugins (the reference ones elsewhere)."""
-    from climbopt.spec import validate
+    from climbopt.problem.spec import validate
 
     chosen = {k: names_by_kind.get(k) or reference(k) for k in REFERENCE}
     data = {
@@ -106,8 +106,8 @@ def solved(transcription: str, backend: str, phases: str | None = None,
 
 @functools.cache
 def _solved(transcription: str, backend: str, phases: str, morphology: str):
-    from climbopt.problem import Problem
-    from climbopt.verify import resimulate
+    from climbopt.runs.problem import Problem
+    from climbopt.runs.verify import resimulate
 
     problem = Problem(small_spec(transcription=transcription, backend=backend, phases=phases,
                                  morphology=morphology))

@@ -1,7 +1,8 @@
 """Morphology contracts: properties every registered morphology's derived dynamics must have.
 
-Sign convention under test (climbopt.model): M qdd = f_cg + u + J^T lam. Each test takes the
-``morphology_model`` fixture (climbopt.testing.fixtures), one parameter per registered morphology.
+Sign convention under test (climbopt.mechanics.model): M qdd = f_cg + u + J^T lam. Each test takes
+the ``morphology_model`` fixture (climbopt.testing.fixtures), one parameter per registered
+morphology.
 """
 
 from __future__ import annotations

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from climbopt.interfaces import Objective
-from climbopt.registry import registry
+from climbopt.plugin.interfaces import Objective
+from climbopt.plugin.registry import registry
 from climbopt.testing._contract import contract
 from climbopt.testing.fixtures import reference, rng_for, solved
 
@@ -21,12 +21,12 @@ HOOK = "climbopt_objectives"
 def _objective_at_known_trajectory(objective_name):
     import casadi as ca
 
-    from climbopt.objective_context import ObjectiveContext
+    from climbopt.nlp.objective_context import ObjectiveContext
 
     problem, sol, _ = solved(reference("transcription"), "casadi")
     assert sol.status == "optimal", sol.summary.get("return_status")
     cls = registry().get("objective", objective_name)
-    assert issubclass(cls, Objective), f"{cls!r} is not a climbopt.interfaces.Objective"
+    assert issubclass(cls, Objective), f"{cls!r} is not a climbopt.plugin.interfaces.Objective"
     bk = problem.backend
     expr = cls().expression(ObjectiveContext(problem.disc, bk))
     x, p = ca.vertcat(*bk._x), ca.vertcat(*bk._p)

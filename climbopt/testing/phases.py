@@ -1,8 +1,8 @@
 """Phase-sequence contracts: consistent contacts and transitions, on every registered morphology.
 
-Transitions follow from the change of contacts (climbopt.interfaces.PhaseSequence): constraints
-released at the end of a phase lift off, constraints added at the start of a phase land with a
-plastic impact, and a wall point not held by an x contact must clear the wall (x >= 0).
+Transitions follow from the change of contacts (climbopt.plugin.interfaces.PhaseSequence):
+constraints released at the end of a phase lift off, constraints added at the start of a phase
+land with a plastic impact, and a wall point not held by an x contact must clear the wall (x >= 0).
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import pytest
 
 import climbopt
 from climbopt.errors import SpecError
-from climbopt.interfaces import PhaseDef, PhaseSequence
-from climbopt.registry import registry
+from climbopt.plugin.interfaces import PhaseDef, PhaseSequence
+from climbopt.plugin.registry import registry
 from climbopt.testing._contract import contract
 from climbopt.testing.fixtures import reference, small_spec
 
@@ -21,7 +21,8 @@ HOOK = "climbopt_phase_sequences"
 
 def _phases(name: str) -> list[PhaseDef]:
     cls = registry().get("phases", name)
-    assert issubclass(cls, PhaseSequence), f"{cls!r} is not a climbopt.interfaces.PhaseSequence"
+    assert issubclass(cls, PhaseSequence), \
+        f"{cls!r} is not a climbopt.plugin.interfaces.PhaseSequence"
     return list(cls().phases())
 
 
@@ -60,7 +61,7 @@ def test_phase_sequence_transitions(phase_sequence_name, morphology_name):
     otherwise the OCP's phases hold the resolved contacts, ``added`` and ``released`` are the
     change of contacts, the start pose satisfies the first phase's wall contacts, and every
     point that leaves the wall (lift-off of an x contact) must clear it in the next phase."""
-    from climbopt.ocp import build_ocp
+    from climbopt.problem.ocp import build_ocp
 
     phases = _phases(phase_sequence_name)
     if not _runs_on(phase_sequence_name, morphology_name):

@@ -5,7 +5,7 @@ dt = 0.14 s, 4 segments per phase, cot) is solved with the transcription under t
 backend it runs on (the reference ``casadi`` if it can), or with the backend under test and a
 transcription that runs on it (the reference ``collocation`` if it can). The solution must be
 optimal, satisfy every imposed constraint in SI, start and end at rest in the right poses and
-re-simulate (scipy, climbopt.verify) within tolerance.
+re-simulate (scipy, climbopt.runs.verify) within tolerance.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from climbopt.backend_result import BackendResult
-from climbopt.interfaces import Backend, Transcription
-from climbopt.registry import registry
+from climbopt.nlp.result import BackendResult
+from climbopt.plugin.interfaces import Backend, Transcription
+from climbopt.plugin.registry import registry
 from climbopt.testing._contract import contract
 from climbopt.testing.fixtures import SMALL_TASK, reference, solved
 

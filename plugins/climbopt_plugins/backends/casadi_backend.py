@@ -31,12 +31,11 @@ import casadi as ca
 import numpy as np
 
 from climbopt import hookimpl
-from climbopt.backend_result import BackendResult
 from climbopt.errors import SpecError
-from climbopt.interfaces import Backend
-from climbopt.ipopt import DEFAULTS as DEFAULT_IPOPT
-from climbopt.ipopt import WARM_START
-from climbopt.status import from_ipopt
+from climbopt.nlp.result import BackendResult
+from climbopt.plugin.interfaces import Backend
+from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
+from climbopt_plugins.backends.ipopt import WARM_START, from_ipopt
 
 
 @dataclass(frozen=True)
@@ -174,7 +173,7 @@ class CasadiBackend(Backend):
                 args["lam_g0"] = np.asarray(warm_start["lam_g"], float)
                 args["lam_x0"] = np.asarray(warm_start["lam_x"], float)
                 opts.setdefault("ipopt.warm_start_init_point", "yes")
-                for k, v in WARM_START.items():  # climbopt/ipopt.py: measured settings
+                for k, v in WARM_START.items():  # measured settings (.ipopt)
                     opts.setdefault(f"ipopt.{k}", v)
         t_build = time.perf_counter()
         info: dict[str, Any] = {"derivatives": self.options.derivatives}

@@ -17,7 +17,8 @@ NLPSOL_OPTIONS = ("convexify_strategy", "convexify_margin", "debug", "jit", "com
 #: dual infeasibility stalls near 2e-6 (docs/fatrop.md).
 DEFAULT_FATROP = {"max_iter": 2000, "tol": 1e-6, "compl_inf_tol": 1e-7, "print_level": 0}
 #: warm starts (primal only: fatrop takes no multipliers): a moderate barrier, as for IPOPT
-#: (climbopt/ipopt.py); mu_init = 1e-9 with pushes of 1e-9 stalled at the optimum.
+#: (climbopt_plugins.backends.ipopt);
+#: mu_init = 1e-9 with pushes of 1e-9 stalled at the optimum.
 WARM_FATROP = {"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6}
 #: cold starts: a large first barrier. With fatrop's own mu_init = 0.1 its regularisation grew
 #: to 10^8.8 and the cold small fixture and dy = 50 mm failed; with 1.0 the nominal problem, the
@@ -70,3 +71,23 @@ def barrier_start(bk, options, warm: bool) -> dict:
     """fatrop's options for a cold or a warm start: the spec's and the caller's options, then
     the start's barrier defaults."""
     return with_barrier(fatrop_options(bk, options)[0]["fatrop"], warm)
+
+
+_FATROP = {
+    "SOLVER_RET_SUCCESS": "optimal",
+    "SOLVER_RET_LIMITED": "max_iterations",
+    "SOLVER_RET_INFEASIBLE": "infeasible",
+}
+
+
+def from_fatrop(unified_return_status: str, return_status=None) -> tuple[str, str]:
+    """(status, return_status text) of a fatrop solve through CasADi: the unified status
+    SOLVER_RET_SUCCESS -> optimal, SOLVER_RET_LIMITED (max_iter) -> max_iterations,
+    SOLVER_RET_INFEASIBLE -> infeasible, fatrop's return code 1 (max_iter reached, restoration
+    iterations included; CasADi reports it as SOLVER_RET_UNKNOWN) -> max_iterations, anything
+    else -> failed. fatrop has no acceptable level.
+    The text keeps fatrop's own return code, e.g. ``fatrop:0 (SOLVER_RET_SUCCESS)``."""
+    status = _FATROP.get(unified_return_status, "failed")
+    if status == "failed" and return_status == 1:  # fatrop's code 1: max_iter reached
+        status = "max_iterations"
+    return status, f"fatrop:{return_status} ({unified_return_status or 'unknown'})"

@@ -5,7 +5,7 @@ fatrop (through ``nlpsol`` with ``structure_detection = "manual"``) takes the NL
 x = [x_0, u_0, x_1, u_1, ..., x_N, u_N] with constraints [gap_0; path_0; gap_1; ...; path_N],
 where every gap row block reads ``x_{k+1} - F(x_k, u_k)`` (coefficient exactly +1 on x_{k+1}),
 every path row depends on (x_k, u_k) of its own stage only, and the Lagrangian Hessian is block
-diagonal per stage. The multiphase NLP of :class:`climbopt.multiphase.SegmentTranscription`
+diagonal per stage. The multiphase NLP of :class:`climbopt.nlp.assembly.SegmentTranscription`
 breaks that in four places, and the assembly here rewrites each into an equivalent stage-wise form
 (same optimum, a few more variables):
 
@@ -36,11 +36,15 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from climbopt.backend_result import BackendResult
-from climbopt.multiphase import Check, Discretization, Node, SegmentContext
-from climbopt.status import from_fatrop
+from climbopt.nlp.assembly import Check, Discretization, Node, SegmentContext
+from climbopt.nlp.result import BackendResult
 from climbopt_plugins.backends import fatrop_blasfeo
-from climbopt_plugins.backends.fatrop_options import fatrop_options, log_file, with_barrier
+from climbopt_plugins.backends.fatrop_options import (
+    fatrop_options,
+    from_fatrop,
+    log_file,
+    with_barrier,
+)
 
 
 class StageLayout:

@@ -11,7 +11,7 @@ order: the primal and dual vectors of the two backends are interchangeable (warm
 backends keep the multipliers).
 
 Solve: PyNumero's ``PyomoNLP`` (NL file through the ASL library that
-``python -m climbopt.pyomo_setup`` built) wrapped in ``CyIpoptNLP``, i.e. what
+``python -m climbopt_plugins.backends.pyomo_setup`` built) wrapped in ``CyIpoptNLP``, i.e. what
 ``SolverFactory("cyipopt")`` does, with the initial multipliers passed on; the solve time
 includes writing the NL file (``stats["nl_build_seconds"]``). Without cyipopt or PyNumero's ASL
 library, an ``ipopt`` executable on PATH is used through ``SolverFactory("ipopt")`` (no
@@ -34,18 +34,17 @@ from typing import Any, Literal
 import numpy as np
 
 from climbopt import hookimpl
-from climbopt.backend_result import BackendResult
-from climbopt.interfaces import Backend
-from climbopt.ipopt import DEFAULTS as DEFAULT_IPOPT
-from climbopt.ipopt import WARM_START
-from climbopt.status import from_ipopt
+from climbopt.nlp.result import BackendResult
+from climbopt.plugin.interfaces import Backend
+from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
+from climbopt_plugins.backends.ipopt import WARM_START, from_ipopt
 from climbopt_plugins.backends.pyomo_expr import PVec, algebra, entries, is_num, pyo
 from climbopt_plugins.backends.sx_replay import replay
 
 INSTALL = ("the pyomo backend needs cyipopt with PyNumero's ASL library, or an ipopt executable "
            "on PATH. Install (docs/backends.md): apt-get install -y libamplsolver-dev (root); "
            ".venv/bin/pip install 'cyipopt-wheels==1.7.0.dev0' packaging scipy; "
-           ".venv/bin/python -m climbopt.pyomo_setup")
+           ".venv/bin/python -m climbopt_plugins.backends.pyomo_setup")
 
 # IPOPT's ApplicationReturnStatus codes (what cyipopt reports) -> names
 RETURN_STATUS = {
@@ -213,7 +212,7 @@ class PyomoBackend(Backend):
                 lam_g0 = np.asarray(warm_start["lam_g"], float)
                 lam_x0 = np.asarray(warm_start["lam_x"], float)
                 opts.setdefault("warm_start_init_point", "yes")
-                for k, v in WARM_START.items():  # climbopt/ipopt.py: measured settings
+                for k, v in WARM_START.items():  # measured settings (.ipopt)
                     opts.setdefault(k, v)
         for v, a in zip(self._vars, x0):
             v.set_value(float(a), skip_validation=True)

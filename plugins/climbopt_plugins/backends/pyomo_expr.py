@@ -8,7 +8,7 @@ from numbers import Number
 
 import numpy as np
 
-from climbopt.pyomo_setup import ensure_env
+from climbopt_plugins.backends.pyomo_setup import ensure_env
 from climbopt_plugins.backends.sx_replay import Algebra
 
 

@@ -5,7 +5,7 @@ operation code (``casadi.OP_*``), the work-vector slots it reads (``instruction_
 slot it writes (``instruction_output``); ``OP_CONST`` carries ``instruction_constant``,
 ``OP_INPUT`` reads (input index, nonzero index) and ``OP_OUTPUT`` writes (output index, nonzero
 index). Walking it with the operations of another algebra rebuilds the same expression there, so
-the model's equations are written once (climbopt.mechanics) and never by hand a second time.
+the model's equations are written once (climbopt.mechanics.derive) and never by hand a second time.
 
 Constants fold: where every operand is a Python number the result is a number, so the physical
 parameters (numbers in the pyomo backend) vanish from the expressions. ``cse`` (optional) is

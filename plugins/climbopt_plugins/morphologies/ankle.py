@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from climbopt import hookimpl
-from climbopt.declare import Body, Contact, Declaration, Joint, Param, Point
-from climbopt.interfaces import Morphology
+from climbopt.mechanics.declare import Body, Contact, Declaration, Joint, Param, Point
+from climbopt.plugin.interfaces import Morphology
 from climbopt_plugins.morphologies.tail import POSE_BODY_X, Tail, body_and_legs, leg_pose
 
 _TAIL = Tail.params

@@ -27,8 +27,8 @@ import math
 import numpy as np
 
 from climbopt import hookimpl
-from climbopt.declare import Body, Contact, Declaration, Joint, Param, Point
-from climbopt.interfaces import Morphology
+from climbopt.mechanics.declare import Body, Contact, Declaration, Joint, Param, Point
+from climbopt.plugin.interfaces import Morphology
 
 #: The start pose in wall coordinates (m): body centre and foot height.
 POSE_BODY_X = 0.015

@@ -8,7 +8,7 @@ the transcription's quadrature.
 from __future__ import annotations
 
 from climbopt import hookimpl
-from climbopt.interfaces import Objective
+from climbopt.plugin.interfaces import Objective
 
 
 class CoT(Objective):

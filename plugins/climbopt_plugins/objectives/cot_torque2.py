@@ -11,8 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from climbopt import hookimpl
-from climbopt.interfaces import Objective
 from climbopt.options import num
+from climbopt.plugin.interfaces import Objective
 from climbopt_plugins.objectives.cot import CoT
 
 

@@ -5,7 +5,7 @@ plastic impact of eq. 14)."""
 from __future__ import annotations
 
 from climbopt import hookimpl
-from climbopt.interfaces import PhaseDef, PhaseSequence
+from climbopt.plugin.interfaces import PhaseDef, PhaseSequence
 
 
 class StanceFlightStance(PhaseSequence):

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from climbopt import hookimpl
-from climbopt.multiphase import Point, SegmentContext, SegmentOut, SegmentTranscription
+from climbopt.nlp.assembly import Point, SegmentContext, SegmentOut, SegmentTranscription
 from climbopt.options import num
 
 

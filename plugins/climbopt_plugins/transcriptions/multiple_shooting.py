@@ -2,7 +2,7 @@
 the stiff damped joints (PAPER-NOTES: joint time constants 0.1-0.4 ms; explicit RK4 with 1.7 ms
 substeps gave NaN, it is stable here only below about 0.2 ms).
 
-Same phases, objective and limits as ``collocation`` (climbopt.multiphase does the assembly);
+Same phases, objective and limits as ``collocation`` (climbopt.nlp.assembly does the assembly);
 this module only says how a segment's end state follows from its start node under its constant
 torque. Options:
 
@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from climbopt import hookimpl
-from climbopt.multiphase import Point, SegmentContext, SegmentOut, SegmentTranscription
+from climbopt.nlp.assembly import Point, SegmentContext, SegmentOut, SegmentTranscription
 from climbopt.options import num
 from climbopt_plugins.transcriptions.rk import (
     explicit_step,

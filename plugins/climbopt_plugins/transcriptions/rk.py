@@ -6,7 +6,7 @@
   the Lagrange basis l_j of the stage abscissae c. The stages are written in stage-value form:
   the stage states Y_j are NLP variables, the scaled stage derivatives are
   dY = A^-1 (Y - y0) and the step ends at y0 + b^T dY; each stage imposes the implicit dynamics
-  (climbopt.mechanics.SymbolicModel.dynamics_residual) with its contact forces as unknowns.
+  (climbopt.mechanics.derive.SymbolicModel.dynamics_residual) with its contact forces as unknowns.
 - Explicit: classical tableaux of order 1-4 (Euler, midpoint, Kutta 3, RK4) on the explicit
   dynamics of eq. 10 (KKT system solved symbolically); stable here only with substeps below
   about 0.2 ms (PAPER-NOTES).

@@ -24,7 +24,7 @@ import numpy as np
 from climbopt_plugins.morphologies.tail import POSE_BODY_X, POSE_FOOT_Y, Tail, two_link_ik
 
 from climbopt import hookimpl
-from climbopt.declare import Param, Point
+from climbopt.mechanics.declare import Param, Point
 
 _OFFSET = {"unit": "m", "lower": -math.inf, "strict": False}
 

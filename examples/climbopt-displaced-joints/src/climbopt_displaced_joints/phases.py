@@ -4,7 +4,7 @@ As the birds do (PAPER-NOTES, bird kinematics): ``push`` (every contact group: f
 tip sliding), ``tailoff`` (group ``foot`` alone: the tail has lifted off, its tip must clear the
 wall), ``flight`` (no contact), ``landing`` (every group, after the plastic impact of eq. 14).
 
-The transitions follow from the change of contacts (climbopt.interfaces.PhaseSequence): the
+The transitions follow from the change of contacts (climbopt.plugin.interfaces.PhaseSequence): the
 tail's contact force vanishes at the end of ``push``, the foot's at the end of ``tailoff``, and
 both land at once at the start of ``landing``. It needs a morphology with contact groups
 ``foot`` and, for the push and landing to differ from the tailoff, at least one more group.
@@ -13,7 +13,7 @@ both land at once at the start of ``landing``. It needs a morphology with contac
 from __future__ import annotations
 
 from climbopt import hookimpl
-from climbopt.interfaces import PhaseDef, PhaseSequence
+from climbopt.plugin.interfaces import PhaseDef, PhaseSequence
 
 
 class StanceTailoffFlightStance(PhaseSequence):

@@ -1,7 +1,7 @@
 """Derived dynamics: one symbolic source of truth per morphology.
 
-From a declaration (climbopt.declare) the core derives once, in CasADi SX, with the physical
-parameters p as a symbolic input:
+From a declaration (climbopt.mechanics.declare) the core derives once, in CasADi SX, with the
+physical parameters p as a symbolic input:
 
 - kinetic and potential energy T(q, qd, p), V(q, p) (eq. A.1-A.2);
 - the mass matrix M(q) = d^2 L / d qd^2 (eq. A.6);
@@ -29,7 +29,7 @@ from typing import Any
 
 import casadi as ca
 
-from climbopt.interfaces import Morphology
+from climbopt.plugin.interfaces import Morphology
 
 _CACHE: dict[tuple, SymbolicModel] = {}
 DERIVATIONS = 0  # symbolic derivations done in this process (disk-cache hits do not count)

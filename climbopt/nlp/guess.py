@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from climbopt.multiphase import Discretization
+from climbopt.nlp.assembly import Discretization
 
 
 def _frac(disc: Discretization, iph: int, frac: float) -> float:

@@ -118,7 +118,7 @@ def _environment(plugins: bool) -> dict[str, str]:
     if plugins:
         out["CLIMBOPT_PLUGINS"] = os.environ.get("CLIMBOPT_PLUGINS", "all")
         try:
-            from climbopt.registry import registry
+            from climbopt.plugin.registry import registry
 
             reg = registry()
             for table in reg.plugins.values():

@@ -27,3 +27,18 @@ DEFAULTS = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_level"
 
 WARM_START = {"mu_init": 1e-4, "warm_start_bound_push": 1e-3,
               "warm_start_mult_bound_push": 1e-3}
+
+_IPOPT = {
+    "Solve_Succeeded": ("optimal", False),
+    "Solved_To_Acceptable_Level": ("optimal", True),
+    "Infeasible_Problem_Detected": ("infeasible", False),
+    "Restoration_Failed": ("infeasible", False),
+    "Not_Enough_Degrees_Of_Freedom": ("infeasible", False),
+    "Maximum_Iterations_Exceeded": ("max_iterations", False),
+    "Maximum_CpuTime_Exceeded": ("max_iterations", False),
+}
+
+
+def from_ipopt(return_status: str) -> tuple[str, bool]:
+    """(status, acceptable) of an IPOPT return status; anything unknown is ``failed``."""
+    return _IPOPT.get(return_status, ("failed", False))

@@ -1,7 +1,7 @@
 """Declarative building blocks of a planar morphology.
 
 A morphology plugin declares *what* the robot is (bodies, joints, points, contacts); the core
-(:mod:`climbopt.mechanics`) derives *how* it moves (Euler-Lagrange, eq. A.1-A.8), once.
+(:mod:`climbopt.mechanics.derive`) derives *how* it moves (Euler-Lagrange, eq. A.1-A.8), once.
 
 Frames and conventions (SI, planar, wall at x = 0, robot at x > 0, y up):
 

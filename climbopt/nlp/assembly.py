@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from climbopt.interfaces import Backend, Transcription
-from climbopt.ocp import OCP, PhaseOCP
+from climbopt.plugin.interfaces import Backend, Transcription
+from climbopt.problem.ocp import OCP, PhaseOCP
 
 
 def vsum(v, n: int):
@@ -269,7 +269,7 @@ class SegmentTranscription(Transcription):
 
     def _projected_continuity(self, bk, ocp, disc, ph, k, q, qd, out, q_prev, p):
         """Stance continuity with the contacts held exactly at every node (see
-        :meth:`climbopt.mechanics.SymbolicModel.projection_residual`)."""
+        :meth:`climbopt.mechanics.derive.SymbolicModel.projection_residual`)."""
         n, kc = ocp.model.n, len(ph.contacts)
         tag = f"{ph.name}/{k}"
         mu = bk.variable(f"{tag}/mu", kc, tag=f"{tag}/projection_q")

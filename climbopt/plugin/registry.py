@@ -15,8 +15,8 @@ from importlib.metadata import entry_points
 
 import pluggy
 
-from climbopt import hookspecs
 from climbopt.errors import SpecError
+from climbopt.plugin import hookspecs
 
 GROUP = "climbopt"
 

@@ -13,7 +13,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from climbopt.declare import Declaration, Param
+from climbopt.mechanics.declare import Declaration, Param
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,7 @@ class Objective(ABC):
 
     @abstractmethod
     def expression(self, ctx: Any) -> Any:
-        """Return the backend expression to minimise (see climbopt.multiphase.ObjectiveContext)."""
+        """Return the backend expression to minimise (climbopt.nlp.objective_context)."""
 
 
 class Transcription(ABC):
@@ -136,7 +136,7 @@ class Backend(ABC):
 
     @abstractmethod
     def solve(self, options: Mapping[str, Any], warm_start: Any = None) -> Any:
-        """Solve; return a climbopt.backend_result.BackendResult."""
+        """Solve; return a climbopt.nlp.result.BackendResult."""
 
     @abstractmethod
     def set_initial(self, var: Any, value: Any) -> None:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from climbopt.multiphase import Discretization, vsum
+from climbopt.nlp.assembly import Discretization, vsum
 
 
 class ObjectiveContext:

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from climbopt.errors import SpecError
-from climbopt.spec import load_spec, read_toml
+from climbopt.problem.spec import load_spec, read_toml
 
 EASY = ["task.jump_height=0.04", "task.stride_time=0.14"]
 SINGLES = (  # (key, spec file, overrides, warm-start from key, label)
@@ -43,10 +43,10 @@ def _specs(specs_dir: Path) -> None:
 def report(out: Path, specs_dir: Path = Path("runs"), jobs: int | None = None,
            track: bool = True, sweeps: tuple[str, ...] = SWEEPS) -> tuple[int, Path]:
     """Run everything, write ``out/report.md`` and the figures; returns (exit code, page)."""
-    from climbopt.executor import default_workers
-    from climbopt.runner import check_out, run
-    from climbopt.sweep import plan
-    from climbopt.sweep_run import exit_code, run_sweep
+    from climbopt.runs.runner import check_out, run
+    from climbopt.studies.executor import default_workers
+    from climbopt.studies.sweep import exit_code, run_sweep
+    from climbopt.studies.sweep_plan import plan
 
     _specs(specs_dir)
     out = Path(out)
@@ -61,7 +61,7 @@ def report(out: Path, specs_dir: Path = Path("runs"), jobs: int | None = None,
     out.mkdir(parents=True, exist_ok=True)
     parent = None
     if track:
-        from climbopt.tracking import TrackedRun
+        from climbopt.tracking.store import TrackedRun
 
         parent = TrackedRun("report", run_name=out.name, tags={"climbopt.kind": "report"})
     pid = parent.run_id if parent else None
@@ -87,7 +87,7 @@ def report(out: Path, specs_dir: Path = Path("runs"), jobs: int | None = None,
     code = 3 if any(r.get("status") in ("failed", "killed") for r in results.values()) else 0
     code = max([code] + [exit_code(r) for r in rows.values()])
     if parent is not None:
-        from climbopt.tracking import numeric_metrics
+        from climbopt.tracking.store import numeric_metrics
 
         parent.log(metrics={f"{k}.{m}": v for k, s in results.items()
                             for m, v in numeric_metrics(s).items()
@@ -125,7 +125,7 @@ def _num(v: Any, fmt: str = "{:.3g}") -> str:
 
 def _write(out, results, folders, rows, plans) -> Path:
     from climbopt import plots
-    from climbopt.solution import Solution
+    from climbopt.runs.solution import Solution
 
     figs: list[tuple[str, str]] = []
     nominal = folders["nominal"]

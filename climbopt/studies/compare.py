@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from climbopt.errors import SpecError
-from climbopt.spec import Spec, apply_overrides, read_toml, validate
+from climbopt.problem.spec import Spec, apply_overrides, read_toml, validate
 
 DEFAULT_TRANSCRIPTIONS = ("collocation", "multiple_shooting")
 DEFAULT_BACKENDS = ("casadi", "pyomo")
@@ -73,7 +73,7 @@ def _row(t: str, b: str, s: dict[str, Any], folder: Path) -> dict[str, Any]:
 
 def _warm(spec: Spec, src) -> dict[str, Any]:
     """Solve ``spec`` warm-started from solution ``src`` (primal and multipliers)."""
-    from climbopt.problem import Problem
+    from climbopt.runs.problem import Problem
 
     problem = Problem(spec)
     a = src.arrays
@@ -87,7 +87,7 @@ def compare(spec_path, transcriptions=DEFAULT_TRANSCRIPTIONS, backends=DEFAULT_B
             cross_check: bool = True, figures: bool = False, echo=print) -> dict[str, Any]:
     """Run every pair; returns {"rows", "cross_check", "folder", "exit_code"}."""
     from climbopt import plots
-    from climbopt.runner import run
+    from climbopt.runs.runner import run
 
     specs = pair_specs(spec_path, transcriptions, backends, overrides)
     first = next(iter(specs.values()))
@@ -99,7 +99,7 @@ def compare(spec_path, transcriptions=DEFAULT_TRANSCRIPTIONS, backends=DEFAULT_B
     folder.mkdir(parents=True, exist_ok=True)
     parent = None
     if track:
-        from climbopt.tracking import TrackedRun
+        from climbopt.tracking.store import TrackedRun
 
         parent = TrackedRun(first.experiment.name, run_name=f"compare-{folder.name}",
                             tags={"climbopt.kind": "compare"})

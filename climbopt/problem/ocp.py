@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from climbopt.model import Model
-from climbopt.spec import Spec
+from climbopt.mechanics.model import Model
+from climbopt.problem.spec import Spec
 from climbopt.units import UnitSystem
 
 

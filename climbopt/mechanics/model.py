@@ -11,8 +11,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from climbopt.errors import SpecError
-from climbopt.interfaces import Morphology
-from climbopt.mechanics import SymbolicModel, symbolic_model
+from climbopt.mechanics.derive import SymbolicModel, symbolic_model
+from climbopt.plugin.interfaces import Morphology
 from climbopt.units import SI, UnitSystem
 
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from climbopt.errors import SpecError
-from climbopt.spec import SECTIONS, Spec, apply_overrides, validate
+from climbopt.problem.spec import SECTIONS, Spec, apply_overrides, validate
 
 RESERVED = ("mode", "continuation", "chains", "metric")
 

@@ -175,7 +175,7 @@ def _plugin_section(data: dict, key: str, kind: str, default: str):
 
 
 def _lookup(kind: str, name: Any, field: str) -> type:
-    from climbopt.registry import registry
+    from climbopt.plugin.registry import registry
 
     if not isinstance(name, str):
         raise SpecError(field, f"must be a string; got {name!r}")
@@ -187,8 +187,8 @@ def _lookup(kind: str, name: Any, field: str) -> type:
 
 def validate(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
     """Validate raw spec data into a Spec; every error names its field."""
-    from climbopt.guess import STRATEGIES
-    from climbopt.model import Model
+    from climbopt.mechanics.model import Model
+    from climbopt.nlp.guess import STRATEGIES
 
     if not isinstance(data, dict):
         raise SpecError("spec", "must be a TOML document of tables")

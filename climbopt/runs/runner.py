@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from climbopt.errors import SpecError
-from climbopt.registry import registry
-from climbopt.solution import Solution, _jsonable
-from climbopt.spec import Spec
+from climbopt.plugin.registry import registry
+from climbopt.problem.spec import Spec
+from climbopt.runs.solution import Solution, _jsonable
 
 PACKAGES = ("climbopt", "casadi", "numpy", "scipy", "mlflow", "pyomo", "pluggy")
 
@@ -68,14 +68,14 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
         solver_options: dict[str, Any] | None = None, warm_start: Any = None,
         parent_run_id: str | None = None, figures: bool = True) -> tuple[Solution, Path]:
     """Solve ``spec``; returns the solution and its run folder (written in every case)."""
-    from climbopt.problem import Problem
+    from climbopt.runs.problem import Problem
 
     folder = check_out(Path(out) if out is not None else default_out(spec))
     base = {"spec": spec.to_dict(), "plugins": plugin_names(spec), "versions": versions(),
             "spec_hash": spec.hash(), "complete": False}
     tracked = None
     if track:
-        from climbopt.tracking import BackgroundRun
+        from climbopt.tracking.store import BackgroundRun
 
         tracked = BackgroundRun(spec.experiment.name, run_name=folder.name,
                                 parent_run_id=parent_run_id,
@@ -86,7 +86,7 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
     try:
         problem = Problem(spec)
         if warm_start is None and spec.initial_guess.from_run is not None:
-            from climbopt.guess import warm_start_from
+            from climbopt.nlp.guess import warm_start_from
 
             warm_start = warm_start_from(Solution.load(spec.initial_guess.from_run), problem)
         opts = {"output_file": folder / "ipopt.log", **(solver_options or {})}
@@ -120,7 +120,7 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
 
 
 def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool) -> None:
-    from climbopt.verify import resimulate
+    from climbopt.runs.verify import resimulate
 
     model, phases = problem.model, problem.ocp.phases
     ver = resimulate(model, sol, phases)
@@ -137,7 +137,7 @@ def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool) -> Non
 
 
 def log_summary(tracked, summary: dict[str, Any], folder: Path, status: str) -> None:
-    from climbopt.tracking import MLFLOW_STATUS, flatten, git_commit, numeric_metrics
+    from climbopt.tracking.store import MLFLOW_STATUS, flatten, git_commit, numeric_metrics
 
     params = flatten(summary.get("spec", {}))
     params.update({f"plugin.{k}": v for k, v in summary.get("plugins", {}).items()})

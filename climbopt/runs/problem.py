@@ -1,8 +1,9 @@
 """spec -> model -> OCP -> transcribed NLP -> solved -> numbers (SI).
 
 ``Problem(spec)`` builds (symbolic model once per process, NLP per call); ``solve()`` runs the
-backend and returns a :class:`climbopt.solution.Solution` with the nodes, torques, contact forces
-and the NLP-side figures of the summary (re-simulation is added by :mod:`climbopt.verify`).
+backend and returns a :class:`climbopt.runs.solution.Solution` with the nodes, torques, contact
+forces and the NLP-side figures of the summary (re-simulation is added by
+:mod:`climbopt.runs.verify`).
 """
 
 from __future__ import annotations
@@ -12,13 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from climbopt.guess import apply_guess
-from climbopt.model import Model
-from climbopt.objective_context import ObjectiveContext
-from climbopt.ocp import build_ocp
-from climbopt.registry import registry
-from climbopt.solution import SCHEMA_VERSION, Solution
-from climbopt.spec import Spec
+from climbopt.mechanics.model import Model
+from climbopt.nlp.guess import apply_guess
+from climbopt.nlp.objective_context import ObjectiveContext
+from climbopt.plugin.registry import registry
+from climbopt.problem.ocp import build_ocp
+from climbopt.problem.spec import Spec
+from climbopt.runs.solution import SCHEMA_VERSION, Solution
 
 
 class Problem:

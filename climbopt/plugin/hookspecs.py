@@ -14,7 +14,7 @@ hookimpl = pluggy.HookimplMarker("climbopt")
 
 @hookspec
 def climbopt_morphologies() -> list[type]:
-    """Morphology classes (climbopt.interfaces.Morphology)."""
+    """Morphology classes (climbopt.plugin.interfaces.Morphology)."""
 
 
 @hookspec

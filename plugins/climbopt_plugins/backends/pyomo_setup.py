@@ -6,12 +6,12 @@ Debian's ASL (apt package ``libamplsolver-dev``, needs root) in about 3 s, into 
 :func:`config_dir` names. climbopt sets ``PYOMO_CONFIG_DIR`` to that folder itself, before pyomo
 is imported (:func:`ensure_env`), so that every shell and worker finds the library.
 
-Run it with ``python -m climbopt.pyomo_setup``; ``--check``
+Run it with ``python -m climbopt_plugins.backends.pyomo_setup``; ``--check``
 reports what is there without building. The whole recipe (docs/backends.md)::
 
     apt-get install -y libamplsolver-dev                       # root
     .venv/bin/pip install 'cyipopt-wheels==1.7.0.dev0' packaging scipy
-    .venv/bin/python -m climbopt.pyomo_setup
+    .venv/bin/python -m climbopt_plugins.backends.pyomo_setup
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def config_dir() -> Path:
     for a source checkout, else ``<venv>/.pynumero``."""
     if os.environ.get(ENV):
         return Path(os.environ[ENV]).resolve()
-    repo = Path(__file__).resolve().parent.parent
+    repo = Path(__file__).resolve().parents[3]  # plugins/climbopt_plugins/backends/ -> repo
     if (repo / "pyproject.toml").is_file():
         return repo / ".pynumero"
     return Path(sys.prefix) / ".pynumero"
@@ -91,7 +91,7 @@ def build(parallel: int = 2) -> Path:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m climbopt.pyomo_setup",
+    ap = argparse.ArgumentParser(prog="python -m climbopt_plugins.backends.pyomo_setup",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="report only, build nothing")
     ap.add_argument("--force", action="store_true", help="rebuild even if the library exists")

@@ -1,8 +1,8 @@
 """The experiment browser: the MLflow UI on the project's store (docs/ui.md).
 
 ``climbopt ui [--port P] [--host H] [--store URI]`` runs ``mlflow server`` as a child process on
-the project's tracking store (``climbopt.tracking.tracking_uri()``, created and migrated first),
-bound to 127.0.0.1 by default, with one worker and MLflow's job execution off
+the project's tracking store (``climbopt.tracking.store.tracking_uri()``, created and migrated
+first), bound to 127.0.0.1 by default, with one worker and MLflow's job execution off
 (``MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false``): measured on a 2-core machine, the default server
 starts 11 processes and 2.7 GB; this one 2 processes and about 0.5 GB, and the UI works.
 
@@ -103,9 +103,9 @@ def _answers(url: str, timeout: float = 2.0) -> bool:
 
 
 def migrate(store: str, timeout: float = 120.0) -> None:
-    """Create and migrate the store (``climbopt.tracking.client``) in a short child process,
+    """Create and migrate the store (``climbopt.tracking.store.client``) in a short child process,
     so that the long-lived ``climbopt ui`` process never imports MLflow (about 170 MB less)."""
-    code = "import sys; from climbopt.tracking import client; client(sys.argv[1])"
+    code = "import sys; from climbopt.tracking.store import client; client(sys.argv[1])"
     r = subprocess.run([sys.executable, "-c", code, store], capture_output=True, text=True,
                        timeout=timeout, stdin=subprocess.DEVNULL)
     if r.returncode != 0:
@@ -116,7 +116,7 @@ def start_server(store: str | None = None, host: str = DEFAULT_HOST, port: int =
                  timeout: float = 60.0, log: Path | None = None) -> Server:
     """Start the MLflow UI on ``store`` (default: the project's tracking URI) and wait until it
     answers HTTP. Raises SpecError for a bad port, ServerError if it does not come up."""
-    from climbopt.tracking import tracking_uri
+    from climbopt.tracking.store import tracking_uri
 
     store = store or tracking_uri()
     check_port(host, port)

@@ -1,7 +1,7 @@
 """Running a planned sweep: parallel points, deterministic continuation, one MLflow parent run.
 
-Every point follows the one run path (:func:`climbopt.runner.run`, untracked in the worker); the
-parent schedules a point when its predecessor in the chain has finished, warm-starting it from
+Every point follows the one run path (:func:`climbopt.runs.runner.run`, untracked in the worker);
+the parent schedules a point when its predecessor in the chain has finished, warm-starting it from
 the nearest optimal ancestor in that chain (cold if there is none), then logs it as a child run.
 A failed, infeasible or killed point is recorded with its status and never stops the sweep.
 """
@@ -18,9 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from climbopt.errors import SpecError
-from climbopt.executor import RenewingPool, is_worker_death
-from climbopt.solution import _jsonable
-from climbopt.sweep import Point, SweepPlan
+from climbopt.runs.solution import _jsonable
+from climbopt.studies.executor import RenewingPool, is_worker_death
+from climbopt.studies.sweep_plan import Point, SweepPlan
 
 COLUMNS = ("index", "chain", "warm_from", "status", "success", "cot", "objective", "iterations",
            "solve_seconds", "build_seconds", "max_violation", "resim_error_m",
@@ -29,7 +29,7 @@ COLUMNS = ("index", "chain", "warm_from", "status", "success", "cot", "objective
 
 def solve_point(spec, folder: str, warm_folder: str | None) -> dict[str, Any]:
     """Worker: one point through the run path; returns its summary (plain data)."""
-    from climbopt.runner import run
+    from climbopt.runs.runner import run
 
     if warm_folder is not None:
         spec = replace(spec, initial_guess=replace(spec.initial_guess, from_run=warm_folder))
@@ -117,7 +117,7 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
     }), indent=2))
     parent = None
     if track:
-        from climbopt.tracking import TrackedRun, flatten
+        from climbopt.tracking.store import TrackedRun, flatten
 
         parent = TrackedRun(base.experiment.name, run_name=out.name,
                             tags={"climbopt.kind": "sweep"})
@@ -225,7 +225,7 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
                  deaths.get(p.index, 0)) for p in plan.points]
     _write(out, plan, rows)
     if parent is not None:
-        from climbopt.tracking import MLFLOW_STATUS
+        from climbopt.tracking.store import MLFLOW_STATUS
 
         counts = _counts(rows)
         counts["resumed"] = len(resumed)
@@ -277,8 +277,8 @@ def _result(fut, p: Point, folder: Path, deaths: int = 0) -> dict[str, Any]:
 def _log_child(parent, p: Point, s: dict[str, Any], folder: Path) -> None:
     if parent is None:
         return
-    from climbopt.runner import log_summary
-    from climbopt.tracking import TrackedRun
+    from climbopt.runs.runner import log_summary
+    from climbopt.tracking.store import TrackedRun
 
     child = TrackedRun(p.spec.experiment.name, run_name=f"{folder.parent.name}/{folder.name}",
                        parent_run_id=parent.run_id,

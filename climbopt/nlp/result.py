@@ -11,7 +11,7 @@ import numpy as np
 
 @dataclass
 class BackendResult:
-    status: str  # one of climbopt.status.STATUSES
+    status: str  # one of climbopt.nlp.status.STATUSES
     return_status: str  # the solver's own word
     acceptable: bool
     iterations: int

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from climbopt.model import Model
-from climbopt.solution import Solution
+from climbopt.mechanics.model import Model
+from climbopt.runs.solution import Solution
 
 
 def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 20,

@@ -2,10 +2,10 @@
 
 The nominal climb has several local optima (PAPER-NOTES: different guesses converge to different
 CoT). ``multistart(spec, guesses, out)`` solves ``spec`` once per named strategy of
-:mod:`climbopt.guess` (each through the one run path, untracked, in its own folder
-``out/guess-<name>``), in parallel through :class:`climbopt.executor.LocalExecutor`, writes every
-result to ``out/multistart.csv`` and ``out/multistart.json`` and names the best: the lowest CoT
-among the optimal solves (ties: the order of ``guesses``). Deterministic: which guess wins does
+:mod:`climbopt.nlp.guess` (each through the one run path, untracked, in its own folder
+``out/guess-<name>``), in parallel through :class:`climbopt.studies.executor.LocalExecutor`, writes
+every result to ``out/multistart.csv`` and ``out/multistart.json`` and names the best: the lowest
+CoT among the optimal solves (ties: the order of ``guesses``). Deterministic: which guess wins does
 not depend on which job finishes first.
 """
 
@@ -17,7 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from climbopt.solution import _jsonable
+from climbopt.runs.solution import _jsonable
 
 COLUMNS = ("guess", "status", "success", "cot", "objective", "iterations", "solve_seconds",
            "build_seconds", "max_violation", "folder", "best")
@@ -25,7 +25,7 @@ COLUMNS = ("guess", "status", "success", "cot", "objective", "iterations", "solv
 
 def solve_guess(spec, strategy: str, folder: str) -> dict[str, Any]:
     """Worker: ``spec`` from the named cold start ``strategy``; returns its summary."""
-    from climbopt.runner import run
+    from climbopt.runs.runner import run
 
     spec = replace(spec, initial_guess=replace(spec.initial_guess, strategy=strategy,
                                                from_run=None))
@@ -44,8 +44,8 @@ def multistart(spec, guesses: list[str] | tuple[str, ...], out: Path, jobs: int 
                executor=None) -> tuple[list[dict[str, Any]], int | None]:
     """Solve ``spec`` from every guess; returns the rows (one per guess, in order) and the
     index of the best (None when no guess reached an optimum)."""
-    from climbopt.executor import LocalExecutor
-    from climbopt.guess import STRATEGIES
+    from climbopt.nlp.guess import STRATEGIES
+    from climbopt.studies.executor import LocalExecutor
 
     unknown = [g for g in guesses if g not in STRATEGIES]
     if unknown:
@@ -88,7 +88,7 @@ def multistart(spec, guesses: list[str] | tuple[str, ...], out: Path, jobs: int 
 def parse_guesses(text: str) -> list[str]:
     """``"default,hold"`` -> names, each a registered strategy (SpecError otherwise)."""
     from climbopt.errors import SpecError
-    from climbopt.guess import STRATEGIES
+    from climbopt.nlp.guess import STRATEGIES
 
     guesses = [g.strip() for g in str(text).split(",") if g.strip()]
     if not guesses or len(set(guesses)) != len(guesses):
@@ -107,7 +107,7 @@ def run_multistart(spec, guesses_text: str, out=None, track: bool = True,
     itself, through the one run path, warm-started from the best optimum (cold from the spec's
     own strategy if no guess reached one). In MLflow the run has one child per guess and
     ``multistart.csv`` among its artifacts. Returns (Solution, run folder)."""
-    from climbopt.runner import check_out, default_out, log_summary, run
+    from climbopt.runs.runner import check_out, default_out, log_summary, run
 
     guesses = parse_guesses(guesses_text)
     folder = check_out(Path(out) if out is not None else default_out(spec))
@@ -122,19 +122,19 @@ def run_multistart(spec, guesses_text: str, out=None, track: bool = True,
     sol.save(folder)
     parent = sol.summary.get("mlflow_run_id")
     if track and parent:
-        from climbopt.tracking import TrackedRun
+        from climbopt.tracking.store import TrackedRun
 
         for r in rows:
             gf = folder / "multistart" / r["folder"]
             f = gf / "summary.json"
             s = json.loads(f.read_text()) if f.exists() else {"status": r["status"]}
             child = TrackedRun(spec.experiment.name, run_name=f"{folder.name}/{r['folder']}",
-                               parent_run_id=parent, tags={"climbopt.guess": r["guess"]})
+                               parent_run_id=parent, tags={"climbopt.nlp.guess": r["guess"]})
             log_summary(child, s, gf, s.get("status", "failed"))
     return sol, folder
 
 
 def _cores() -> int:
-    from climbopt.executor import default_workers
+    from climbopt.studies.executor import default_workers
 
     return default_workers()
