@@ -164,7 +164,7 @@ def stage_function(compile_: bool = False, reps: int = 50):
     at every iteration) in CasADi's virtual machine, and with ``compile_`` as C (gcc -O2)."""
     import subprocess
 
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
     from climbopt.runs.problem import Problem
 
     pr = Problem(load_spec("runs/nominal.toml", []))
@@ -249,7 +249,7 @@ JIT = ["backend.options.jit=true", "backend.options.compiler=shell",
 def point(sets, repeat, spec="runs/nominal.toml", blasfeo="bundled", jit=False):
     from climbopt_plugins.backends import fatrop_stages as fs
 
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
     from climbopt.runs.problem import Problem
 
     pi = Problem(load_spec(spec, sets))

@@ -88,7 +88,7 @@ def _solve(spec, fresh_derivatives: bool = True):
 
 def compile_blocks(spec_path: str = SPEC, overrides=()) -> float:
     """Compile the spec's repeated blocks into the (benchmark's) cache; seconds taken."""
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
 
     os.environ["CLIMBOPT_CODEGEN"] = "wait"
     try:
@@ -110,7 +110,7 @@ def eval_share(r) -> float:
 
 # ----------------------------------------------------------------------------------------------
 def bench_nominal(repeat: int) -> None:
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
 
     print("## Nominal (casadi / collocation)\n")
     exe = str(Path(sys.executable).with_name("climbopt"))
@@ -193,7 +193,7 @@ def bench_model_cache(repeat: int) -> None:
 
 # ----------------------------------------------------------------------------------------------
 def bench_growth(segments: list[int], sets: list[str] = ()) -> None:
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
     from climbopt.runs.problem import Problem
 
     what = ", ".join(sets) if sets else "casadi / collocation, compiled blocks"
@@ -360,7 +360,7 @@ def bench_pairs(repeat: int) -> None:
 
 def bench_multistart(jobs: int) -> None:
     from climbopt.nlp.guess import STRATEGIES
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
     from climbopt.studies.multistart import multistart
 
     print("## Multi-start on the nominal problem (every named guess, in parallel)\n")

@@ -36,7 +36,7 @@ def plugins() -> dict[str, list[str]]:
 
 
 def load_spec(path, overrides=()):
-    from climbopt.problem.spec import load_spec as _load
+    from climbopt.problem.resolve import load_spec as _load
 
     return _load(path, overrides)
 

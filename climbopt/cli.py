@@ -108,7 +108,7 @@ def main(argv=None) -> int:
         if args.command == "validate":
             import json
 
-            from climbopt.problem.spec import load_spec
+            from climbopt.problem.resolve import load_spec
 
             print(json.dumps(load_spec(args.spec, args.overrides).to_dict(), indent=2))
             return 0
@@ -158,7 +158,7 @@ def _plugins() -> int:
 
 def _run(args) -> int:
     from climbopt.nlp.status import exit_code
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
     from climbopt.runs.runner import check_out, run
 
     spec = load_spec(args.spec, args.overrides)

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from climbopt.plugin.registry import registry
-from climbopt.problem.spec import apply_overrides, load_spec, read_toml, validate
+from climbopt.problem.resolve import load_spec, validate
+from climbopt.problem.spec import apply_overrides, read_toml
 from climbopt.runs.problem import Problem
 from climbopt.studies.compare import pair_data
 

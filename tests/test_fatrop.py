@@ -20,7 +20,8 @@ from climbopt_plugins.backends import fatrop_stages as fs
 from climbopt_plugins.backends.fatrop_options import from_fatrop
 
 from climbopt.errors import SpecError
-from climbopt.problem.spec import load_spec, read_toml, validate
+from climbopt.problem.resolve import load_spec, validate
+from climbopt.problem.spec import read_toml
 from climbopt.runs.problem import Problem
 from climbopt.testing.fixtures import SMALL_SEGMENTS, SMALL_TASK
 
@@ -144,7 +145,7 @@ def test_avx2_blasfeo_not_set_up_is_bad_input(monkeypatch, tmp_path):
 AVX2_SOLVE = """
 import json, sys
 from climbopt.runs.problem import Problem
-from climbopt.problem.spec import load_spec
+from climbopt.problem.resolve import load_spec
 from climbopt_plugins.backends import fatrop_blasfeo as fb
 pf = Problem(load_spec("runs/nominal.toml", sys.argv[1:] + ["backend.solver=fatrop",
                                                           "backend.blasfeo=avx2"]))

@@ -13,7 +13,7 @@ import pytest
 
 import climbopt
 from climbopt.cli import main
-from climbopt.problem.spec import load_spec
+from climbopt.problem.resolve import load_spec
 from climbopt.runs.problem import Problem
 from climbopt.runs.solution import Solution
 from climbopt.runs.verify import resimulate

@@ -11,7 +11,8 @@ import pytest
 
 from climbopt.errors import SpecError
 from climbopt.plugin.registry import registry
-from climbopt.problem.spec import apply_overrides, read_toml, validate
+from climbopt.problem.resolve import validate
+from climbopt.problem.spec import apply_overrides, read_toml
 from climbopt.runs.problem import Problem
 from climbopt.runs.verify import resimulate
 from climbopt.studies.compare import pair_data

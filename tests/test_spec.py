@@ -8,7 +8,8 @@ import pytest
 
 import climbopt
 from climbopt.errors import SpecError
-from climbopt.problem.spec import apply_overrides, load_spec, validate
+from climbopt.problem.resolve import load_spec, validate
+from climbopt.problem.spec import apply_overrides
 
 
 def _err(data, overrides=()) -> SpecError:

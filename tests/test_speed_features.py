@@ -79,7 +79,7 @@ def test_cache_off_and_corrupt_file(tmp_path, monkeypatch):
 def test_derivative_cache_same_result():
     from climbopt_plugins.backends import casadi_backend
 
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
     from climbopt.runs.problem import Problem
 
     spec = load_spec(NOMINAL, ["phases.segments=3", "task.jump_height=0.04",
@@ -95,7 +95,7 @@ def test_derivative_cache_same_result():
 
 
 def test_multistart_picks_best_and_logs_all(tmp_path, monkeypatch):
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
     from climbopt.studies import multistart as ms
 
     spec = load_spec(NOMINAL, ["phases.segments=3", "task.jump_height=0.04",
@@ -131,7 +131,7 @@ def test_multistart_picks_best_and_logs_all(tmp_path, monkeypatch):
 
 
 def test_multistart_real_solves(tmp_path):
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
     from climbopt.studies.multistart import multistart
 
     spec = load_spec(NOMINAL, ["phases.segments=3", "task.jump_height=0.04",
@@ -145,7 +145,7 @@ def test_multistart_real_solves(tmp_path):
 
 def test_linear_guess_is_deterministic():
     from climbopt.nlp.guess import STRATEGIES
-    from climbopt.problem.spec import load_spec
+    from climbopt.problem.resolve import load_spec
     from climbopt.runs.problem import Problem
 
     assert "linear" in STRATEGIES

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from climbopt.problem.spec import validate
+from climbopt.problem.resolve import validate
 from climbopt.studies.executor import RenewingPool, is_worker_death
 from climbopt.studies.sweep import exit_code, run_sweep
 from climbopt.studies.sweep_plan import plan

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from climbopt.problem.spec import load_spec
+from climbopt.problem.resolve import load_spec
 from climbopt.runs.runner import run
 
 EASY = ["task.jump_height=0.04", "task.stride_time=0.14"]

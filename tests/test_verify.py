@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from climbopt.problem.spec import load_spec
+from climbopt.problem.resolve import load_spec
 from climbopt.runs import verify
 from climbopt.runs.problem import Problem
 

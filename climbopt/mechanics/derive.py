@@ -29,7 +29,7 @@ from typing import Any
 
 import casadi as ca
 
-from climbopt.plugin.interfaces import Morphology
+from climbopt.mechanics.morphology import Morphology
 
 _CACHE: dict[tuple, SymbolicModel] = {}
 DERIVATIONS = 0  # symbolic derivations done in this process (disk-cache hits do not count)

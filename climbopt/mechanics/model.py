@@ -12,7 +12,7 @@ import numpy as np
 
 from climbopt.errors import SpecError
 from climbopt.mechanics.derive import SymbolicModel, symbolic_model
-from climbopt.plugin.interfaces import Morphology
+from climbopt.mechanics.morphology import Morphology
 from climbopt.units import SI, UnitSystem
 
 

@@ -13,25 +13,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from climbopt.nlp.assembly import Discretization
+from climbopt.nlp.stages import StageStructure
 
 
-def _frac(disc: Discretization, iph: int, frac: float) -> float:
-    segs = [ph.segments for ph in disc.ocp.phases]
+def _frac(st: StageStructure, iph: int, frac: float) -> float:
+    segs = [ph.segments for ph in st.ocp.phases]
     return (sum(segs[:iph]) + frac * segs[iph]) / sum(segs)
 
 
-def _smooth(disc, iph, frac):
-    ocp = disc.ocp
-    s = _frac(disc, iph, frac)
+def _smooth(st, iph, frac):
+    ocp = st.ocp
+    s = _frac(st, iph, frac)
     q0, q1 = ocp.qi(ocp.q_start), ocp.qi(ocp.q_end)
     q = q0 + (q1 - q0) * (3 * s**2 - 2 * s**3)
     qd = (q1 - q0) * (6 * s - 6 * s**2) / ocp.dt
     return q, qd
 
 
-def _hold(disc, iph, frac):
-    ocp = disc.ocp
+def _hold(st, iph, frac):
+    ocp = st.ocp
     q0, q1 = ocp.qi(ocp.q_start), ocp.qi(ocp.q_end)
     nph = len(ocp.phases)
     if not ocp.phases[iph].contacts:
@@ -43,9 +43,9 @@ def _hold(disc, iph, frac):
     return q0, np.zeros_like(q0)
 
 
-def _linear(disc, iph, frac):
-    ocp = disc.ocp
-    s = _frac(disc, iph, frac)
+def _linear(st, iph, frac):
+    ocp = st.ocp
+    s = _frac(st, iph, frac)
     q0, q1 = ocp.qi(ocp.q_start), ocp.qi(ocp.q_end)
     return q0 + (q1 - q0) * s, (q1 - q0) / ocp.dt
 
@@ -53,16 +53,18 @@ def _linear(disc, iph, frac):
 STRATEGIES = {"default": _smooth, "hold": _hold, "linear": _linear}
 
 
-def apply_guess(strategy: str, disc: Discretization, bk) -> None:
+def apply_guess(strategy: str, st: StageStructure, backend) -> None:
+    """Set the initial value of every node and interior state (role q / qd) from the
+    strategy's path at its place in time, and every phase's step h to dt / (all segments)."""
     path = STRATEGIES[strategy]
-    ocp = disc.ocp
-    total = sum(ph.segments for ph in ocp.phases)
-    for var, (kind, iph, frac) in disc.roles:
-        if kind in ("q", "qd"):
-            q, qd = path(disc, iph, frac)
-            bk.set_initial(var, q if kind == "q" else qd)
-        elif kind == "h":
-            bk.set_initial(var, ocp.dt / total)
+    ocp = st.ocp
+    total = st.total_segments()
+    for v in st.variables:
+        if v.role in ("q", "qd"):
+            q, qd = path(st, v.phase, v.frac)
+            backend.set_initial(v.handle, q if v.role == "q" else qd)
+        elif v.role == "h":
+            backend.set_initial(v.handle, ocp.dt / total)
 
 
 def warm_start_from(sol, problem) -> dict | None:
@@ -70,26 +72,25 @@ def warm_start_from(sol, problem) -> dict | None:
     NLPs match in size; otherwise the saved nodes interpolated onto this mesh (per phase, by the
     fraction of the phase's duration) as the initial guess."""
     a = sol.arrays
-    bk = problem.backend
-    if "nlp_x" in a and a["nlp_x"].size == getattr(bk, "_nx", -1):
+    backend, st, ocp = problem.backend, problem.structure, problem.ocp
+    if "nlp_x" in a and a["nlp_x"].size == st.n_variables:
         return {"x": a["nlp_x"], "lam_x": a.get("nlp_lam_x"), "lam_g": a.get("nlp_lam_g")}
-    disc, ocp = problem.disc, problem.ocp
     t, q, qd, ph = a["t"], a["q"], a["qd"], a["phase"]
     tau, seg_ph = a["tau"], a["seg_phase"]
-    for var, (kind, iph, frac) in disc.roles:
-        idx = np.where(ph == iph)[0]
+    for v in st.variables:
+        idx = np.where(ph == v.phase)[0]
         if idx.size == 0:
             continue
         tt = (t[idx] - t[idx[0]]) / max(t[idx[-1]] - t[idx[0]], 1e-300)
-        if kind in ("q", "qd"):
-            src = q if kind == "q" else qd
-            val = np.array([np.interp(frac, tt, src[idx, i]) for i in range(src.shape[1])])
-            bk.set_initial(var, ocp.qi(val) if kind == "q" else ocp.qdi(val))
-        elif kind == "tau":
-            segs = np.where(seg_ph == iph)[0]
-            k = segs[min(int(frac * len(segs)), len(segs) - 1)]
-            bk.set_initial(var, tau[k] / ocp.f("N m"))
-        elif kind == "h":
+        if v.role in ("q", "qd"):
+            src = q if v.role == "q" else qd
+            val = np.array([np.interp(v.frac, tt, src[idx, i]) for i in range(src.shape[1])])
+            backend.set_initial(v.handle, ocp.qi(val) if v.role == "q" else ocp.qdi(val))
+        elif v.role == "tau":
+            segs = np.where(seg_ph == v.phase)[0]
+            k = segs[min(int(v.frac * len(segs)), len(segs) - 1)]
+            backend.set_initial(v.handle, tau[k] / ocp.f("N m"))
+        elif v.role == "h":
             dur = t[idx[-1]] - t[idx[0]]
-            bk.set_initial(var, dur / ocp.phases[iph].segments / ocp.f("s"))
+            backend.set_initial(v.handle, dur / ocp.phases[v.phase].segments / ocp.f("s"))
     return None

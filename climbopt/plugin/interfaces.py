@@ -1,7 +1,9 @@
-"""The five plugin interfaces, one small abstract class each.
+"""The five plugin interfaces, one small abstract class each, in one place for plugin authors.
 
 Every plugin class has a ``name`` (what specs and the registry call it) and an ``Options``
 frozen dataclass: the keys its spec section accepts besides ``name`` (the core validates them).
+``Morphology`` is defined with the mechanics that derive its equations
+(:mod:`climbopt.mechanics.morphology`) and listed here; the other four are defined here.
 """
 
 from __future__ import annotations
@@ -13,36 +15,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from climbopt.mechanics.declare import Declaration, Param
+from climbopt.mechanics.morphology import Morphology, NoOptions
+from climbopt.nlp.objective_context import ObjectiveContext
+from climbopt.nlp.result import BackendResult
+from climbopt.nlp.stages import StageStructure
+from climbopt.problem.ocp import OCP
 
-
-@dataclass(frozen=True)
-class NoOptions:
-    """A plugin without options."""
-
-
-class Morphology(ABC):
-    """A planar climber: declares its bodies, joints, points and contacts (see declare.py).
-
-    ``coordinates`` lists q: the base's ``x, y, phi`` first, then one name per joint in the order
-    the declaration lists the joints.
-    """
-
-    name: ClassVar[str]
-    Options: ClassVar[type] = NoOptions
-    coordinates: ClassVar[tuple[str, ...]]
-    params: ClassVar[dict[str, Param]]
-    #: Default contact-force bounds (N or N m) keyed by constraint name; the spec may override.
-    force_min: ClassVar[dict[str, float]] = {}
-    force_max: ClassVar[dict[str, float]] = {}
-
-    @abstractmethod
-    def declare(self, p: Mapping[str, Any]) -> Declaration:
-        """Return the declaration, with parameters ``p`` (name -> CasADi SX symbol)."""
-
-    @abstractmethod
-    def default_pose(self, params: Mapping[str, float]) -> np.ndarray:
-        """q of the documented start pose (SI, contacts on the wall) for numeric ``params``."""
+__all__ = ["Backend", "Morphology", "NoOptions", "Objective", "PhaseDef", "PhaseSequence",
+           "Transcription"]
 
 
 @dataclass(frozen=True)
@@ -72,21 +52,28 @@ class PhaseSequence(ABC):
 
 
 class Objective(ABC):
-    """A cost written against the backend verbs, in SI, from an ObjectiveContext."""
+    """A cost written against the backend verbs, in SI, from an ObjectiveContext.
+
+    ``separable`` says that the objective is a sum over the transcription's quadrature points
+    (as CoT and eq. 19 are): evaluated on a context restricted to some stages it gives their
+    share. Stage-wise solvers need that; an objective that is not (a ratio of integrals, say)
+    sets it False and runs on the others.
+    """
 
     name: ClassVar[str]
     Options: ClassVar[type] = NoOptions
+    separable: ClassVar[bool] = True
 
     def __init__(self, options: Any = None):
         self.options = options if options is not None else self.Options()
 
     @abstractmethod
-    def expression(self, ctx: Any) -> Any:
-        """Return the backend expression to minimise (climbopt.nlp.objective_context)."""
+    def expression(self, ctx: ObjectiveContext) -> Any:
+        """Return the backend expression to minimise."""
 
 
 class Transcription(ABC):
-    """Turns an OCP into an NLP through the backend verbs; returns a Discretization."""
+    """Turns an OCP into an NLP through the backend verbs; returns its stage structure."""
 
     name: ClassVar[str]
     Options: ClassVar[type] = NoOptions
@@ -103,13 +90,18 @@ class Transcription(ABC):
         return cls.backends
 
     @abstractmethod
-    def transcribe(self, ocp: Any, bk: Backend) -> Any:
-        """Declare variables and constraints on ``bk``; return the Discretization."""
+    def transcribe(self, ocp: OCP, backend: Backend) -> StageStructure:
+        """Declare the NLP's variables and constraints on ``backend`` through its verbs and
+        return the record of what was declared (climbopt.nlp.stages)."""
 
 
 class Backend(ABC):
-    """The binding verbs of CONVENTIONS.md. Expressions are backend objects supporting + - * /,
-    indexing ``v[i]`` and slicing of vectors."""
+    """The verbs every transcription and objective talks to a backend through (and nothing
+    else, so that every transcription runs on every backend): ``parameter``, ``variable``,
+    ``constraint``, ``minimize``, ``apply`` (a morphology's CasADi Function replayed on backend
+    expressions), ``set_initial`` and ``solve``. Expressions are backend objects supporting
+    + - * /, indexing ``v[i]`` and slicing of vectors. Tags name the phase, segment and kind of
+    each block (e.g. ``flight/3/power``), for people reading logs; no consumer parses them."""
 
     name: ClassVar[str]
     Options: ClassVar[type] = NoOptions
@@ -134,9 +126,16 @@ class Backend(ABC):
     def apply(self, fn: Any, *args: Any) -> Any:
         """Evaluate a CasADi Function on backend expressions (one output: returned bare)."""
 
+    def bind_structure(self, structure: StageStructure) -> None:
+        """Receive the stage structure of the NLP just declared (called once, after the
+        objective). A backend that exploits structure (block derivatives, a stage-wise solver)
+        keeps it; the default ignores it."""
+        return None
+
     @abstractmethod
-    def solve(self, options: Mapping[str, Any], warm_start: Any = None) -> Any:
-        """Solve; return a climbopt.nlp.result.BackendResult."""
+    def solve(self, options: Mapping[str, Any], warm_start: Mapping[str, Any] | None = None
+              ) -> BackendResult:
+        """Solve; ``warm_start`` may hold ``x``, ``lam_x``, ``lam_g`` in declaration order."""
 
     @abstractmethod
     def set_initial(self, var: Any, value: Any) -> None:

@@ -1,6 +1,6 @@
 """The run spec: TOML in, validated frozen dataclasses out (all SI).
 
-Sections (CONVENTIONS.md): [experiment], [morphology], [task], [limits], [phases], [objective],
+Sections: [experiment], [morphology], [task], [limits], [phases], [objective],
 [transcription], [backend], [initial_guess], [sweep]. A missing section takes its defaults, which
 together are the paper's nominal climb. Plugin sections hold ``name`` plus the options the plugin
 declares (its ``Options`` dataclass).
@@ -22,7 +22,6 @@ from climbopt.errors import SpecError
 
 SECTIONS = ("experiment", "morphology", "task", "limits", "phases", "objective",
             "transcription", "backend", "initial_guess", "sweep")
-MAX_SEGMENTS = 400  # per phase; more is almost certainly a typo (and would not fit in memory)
 
 
 @dataclass(frozen=True)
@@ -154,11 +153,6 @@ def read_toml(path) -> dict[str, Any]:
         raise SpecError("spec", f"malformed TOML in {str(p)!r}: {exc}") from None
 
 
-def load_spec(path, overrides=()) -> Spec:
-    """Read, override and validate a spec file."""
-    return validate(apply_overrides(read_toml(path), overrides), base_dir=Path(path).parent)
-
-
 def _table(data: dict, key: str) -> dict:
     v = data.get(key, {})
     if not isinstance(v, dict):
@@ -185,11 +179,13 @@ def _lookup(kind: str, name: Any, field: str) -> type:
         raise SpecError(field, exc.message) from None
 
 
-def validate(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
-    """Validate raw spec data into a Spec; every error names its field."""
-    from climbopt.mechanics.model import Model
-    from climbopt.nlp.guess import STRATEGIES
+def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
+    """Check raw spec data against the schema into a Spec; every error names its field.
 
+    What needs the plugins' objects (the morphology's derived model, the phase sequence's
+    phases, the pairing of transcription and backend) is checked by
+    :func:`climbopt.problem.resolve.resolve`, which :func:`climbopt.problem.resolve.validate`
+    runs after this."""
     if not isinstance(data, dict):
         raise SpecError("spec", "must be a TOML document of tables")
     for key in data:
@@ -204,66 +200,23 @@ def validate(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
 
     mt = _table(data, "morphology")
     morph_spec = opt.build(MorphologySpec, mt, "morphology")
-    mcls = _lookup("morphology", morph_spec.name, "morphology.name")
-    try:
-        model = Model(mcls(), morph_spec.params)
-    except ValueError as exc:
-        if isinstance(exc, SpecError):
-            raise
-        raise SpecError("morphology", str(exc)) from None
-    if morph_spec.pose is not None and len(morph_spec.pose) != model.n:
-        raise SpecError("morphology.pose", f"must list {model.n} numbers (q = "
-                        f"{', '.join(model.coordinates)}); got {len(morph_spec.pose)}")
-    for tname in ("force_min", "force_max"):
-        tab = getattr(limits, tname)
-        for cname in (tab or {}):
-            if cname not in model.contacts:
-                raise SpecError(f"limits.{tname}.{cname}", f"morphology {model.name!r} has no "
-                                f"contact constraint {cname!r}; it has: "
-                                f"{', '.join(model.contacts)}")
+    _lookup("morphology", morph_spec.name, "morphology.name")
 
     pt = _table(data, "phases")
     ph_name = pt.pop("name", "stance-flight-stance")
     segments = pt.pop("segments", 10)
     pcls = _lookup("phases", ph_name, "phases.name")
     ph_opts = opt.build(pcls.Options, pt, "phases")
-    phase_defs = pcls(ph_opts).phases()
     segments = opt.check_value(segments, int | tuple[int, ...], "phases.segments")
-    seg_list = (segments,) * len(phase_defs) if isinstance(segments, int) else segments
-    if len(seg_list) != len(phase_defs):
-        raise SpecError("phases.segments", f"needs one count per phase ({len(phase_defs)}: "
-                        f"{', '.join(p.name for p in phase_defs)}); got {len(seg_list)}")
-    for i, s in enumerate(seg_list):
-        if not 1 <= s <= MAX_SEGMENTS:
-            raise SpecError("phases.segments", f"each count must be 1..{MAX_SEGMENTS}; "
-                            f"got {s} for phase {phase_defs[i].name!r}")
-    for pd in phase_defs:
-        for g in pd.contacts:
-            if g != "all" and g not in model.contact_groups:
-                raise SpecError("phases.name", f"phase {pd.name!r} of {ph_name!r} holds contact "
-                                f"group {g!r}, which morphology {model.name!r} lacks (groups: "
-                                f"{', '.join(model.contact_groups)})")
     phases = PhasesSpec(ph_name, segments, ph_opts)
 
     o_name, _, o_opts = _plugin_section(data, "objective", "objective", "cot")
-    t_name, tcls, t_opts = _plugin_section(data, "transcription", "transcription", "collocation")
+    t_name, _, t_opts = _plugin_section(data, "transcription", "transcription", "collocation")
     b_name, _, b_opts = _plugin_section(data, "backend", "backend", "casadi")
-    allowed = tcls.supported_backends(t_opts)
-    if allowed is not None and b_name not in allowed:
-        pairs = ", ".join(f"{t_name} x {b}" for b in allowed)
-        raise SpecError("backend.name", f"transcription {t_name!r} does not run on backend "
-                        f"{b_name!r}; supported pairs: {pairs}")
-    if getattr(b_opts, "solver", "ipopt") == "fatrop" and t_name != "collocation":
-        raise SpecError("backend.solver", f"solver 'fatrop' takes the stage-wise NLP that only "
-                        f"transcription 'collocation' presents (docs/fatrop.md); got "
-                        f"{t_name!r}")
 
     it = _table(data, "initial_guess")
     frm = it.pop("from", None)
     ig = opt.build(InitialGuessSpec, it, "initial_guess")
-    if ig.strategy not in STRATEGIES:
-        raise SpecError("initial_guess.strategy", f"unknown strategy {ig.strategy!r}; known: "
-                        f"{', '.join(STRATEGIES)}")
     if frm is not None:
         if not isinstance(frm, str):
             raise SpecError("initial_guess.from", f"must be a run folder path; got {frm!r}")

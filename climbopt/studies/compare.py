@@ -25,7 +25,8 @@ from pathlib import Path
 from typing import Any
 
 from climbopt.errors import SpecError
-from climbopt.problem.spec import Spec, apply_overrides, read_toml, validate
+from climbopt.problem.resolve import validate
+from climbopt.problem.spec import Spec, apply_overrides, read_toml
 
 DEFAULT_TRANSCRIPTIONS = ("collocation", "multiple_shooting")
 DEFAULT_BACKENDS = ("casadi", "pyomo")

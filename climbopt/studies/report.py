@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from climbopt.errors import SpecError
-from climbopt.problem.spec import load_spec, read_toml
+from climbopt.problem.resolve import load_spec
+from climbopt.problem.spec import read_toml
 
 EASY = ["task.jump_height=0.04", "task.stride_time=0.14"]
 SINGLES = (  # (key, spec file, overrides, warm-start from key, label)

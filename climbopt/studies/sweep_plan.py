@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from climbopt.errors import SpecError
-from climbopt.problem.spec import SECTIONS, Spec, apply_overrides, validate
+from climbopt.problem.resolve import validate
+from climbopt.problem.spec import SECTIONS, Spec, apply_overrides
 
 RESERVED = ("mode", "continuation", "chains", "metric")
 

@@ -81,7 +81,7 @@ def backend_name(request) -> str:
 
 def small_spec(**names_by_kind: str):
     """The small problem's spec with the given plugins (the reference ones elsewhere)."""
-    from climbopt.problem.spec import validate
+    from climbopt.problem.resolve import validate
 
     chosen = {k: names_by_kind.get(k) or reference(k) for k in REFERENCE}
     data = {

@@ -1,12 +1,13 @@
 """Block-structured derivatives for the casadi backend: IPOPT's Jacobian and Lagrangian Hessian
 assembled from the repeated segments instead of differentiated as one expanded expression.
 
-The multiphase assembly imposes every segment's constraints under tags ``<phase>/<k>/...``. This
-module cuts g into blocks by that prefix (everything else, such as the impact, the lift-off, the
-stride time and the end pose, is one block of its own), gives each block a small SX function of
-the variables it touches, g_b(x_b, p), and groups blocks whose functions are the same algorithm
-(identical serialisation). For each group it derives, once, the block Jacobian dg_b/dx_b and the
-triangle of the block Hessian of lam_b' g_b, and evaluates them with ``map`` over the group's
+The NLP's stage structure (climbopt.nlp.stages) says which constraint rows belong to which
+segment: :func:`row_blocks` cuts g into one block per segment stage (its own rows and the wall
+clearance of the node it starts from) and one block for everything else (lift-off, impact,
+touchdown, stride time, end pose). Each block gets a small SX function of the variables it
+touches, g_b(x_b, p), and blocks whose functions are the same algorithm (identical
+serialisation) form a group. For each group it derives, once, the block Jacobian dg_b/dx_b and
+the triangle of the block Hessian of lam_b' g_b, and evaluates them with ``map`` over the group's
 members. The NLP's Jacobian is then a permutation of the blocks' nonzeros (each row lives in one
 block) and its Hessian a sparse sum (blocks share nodes, h and p): one constant 0/1 matrix times
 the stacked block nonzeros. The objective's derivatives are taken directly (it is a short sum).
@@ -24,15 +25,20 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
+from climbopt.nlp.stages import TRANSITION_KINDS, StageStructure
+
 TEMPLATES: dict[str, tuple] = {}  # block hash -> (fn, jac, hess, J sp, H sp), this process
 
 
-def block_key(tag: str) -> str:
-    """'stance/3/dynamics/1' -> 'stance/3'; a tag without a segment index -> '' (one block)."""
-    parts = tag.split("/")
-    if len(parts) >= 3 and parts[1].isdigit():
-        return f"{parts[0]}/{parts[1]}"
-    return ""
+def row_blocks(structure: StageStructure) -> list[np.ndarray]:
+    """The rows of g cut into blocks, in order of their first row: one per segment stage (its
+    own constraint rows), one for all transitions and boundary conditions."""
+    blocks: dict[object, list[int]] = {}
+    for c in structure.imposed():
+        own = (c.stage is not None and structure.stages[c.stage].kind == "segment"
+               and c.kind not in TRANSITION_KINDS)
+        blocks.setdefault(c.stage if own else "rest", []).extend(c.rows)
+    return [np.array(rows, int) for rows in blocks.values()]
 
 
 @dataclass
@@ -75,18 +81,13 @@ def derive(fn: ca.Function, key: str) -> tuple:
     return out
 
 
-def groups(x: ca.SX, p: ca.SX, g: ca.SX, tags: list[tuple[str, int, int]],
-           key=block_key) -> list[Group]:
-    """Cut g (rows tagged by ``tags``: (tag, first row, rows)) into blocks by ``key(tag)`` and
-    group the blocks that are one algorithm; derivatives are left to :func:`resolve`."""
+def groups(x: ca.SX, p: ca.SX, g: ca.SX, blocks: list[np.ndarray]) -> list[Group]:
+    """Group the blocks of g (row index arrays, :func:`row_blocks`) that are one algorithm;
+    derivatives are left to :func:`resolve`."""
     where = {x[i].name(): i for i in range(x.numel())}
     pset = {p[i].name() for i in range(p.numel())}
-    blocks: dict[str, list[int]] = {}
-    for tag, r0, n in tags:
-        blocks.setdefault(key(tag), []).extend(range(r0, r0 + n))
     found: dict[str, list] = {}
-    for rows in blocks.values():
-        rows_a = np.array(rows, int)
+    for rows_a in blocks:
         gb = g[rows_a.tolist()]
         # variables in order of first use: equal blocks list theirs in the same order
         syms = [s for s in ca.symvar(gb) if s.name() not in pset]

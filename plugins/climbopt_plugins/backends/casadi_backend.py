@@ -33,6 +33,7 @@ import numpy as np
 from climbopt import hookimpl
 from climbopt.errors import SpecError
 from climbopt.nlp.result import BackendResult
+from climbopt.nlp.stages import StageStructure
 from climbopt.plugin.interfaces import Backend
 from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt_plugins.backends.ipopt import WARM_START, from_ipopt
@@ -63,6 +64,22 @@ class CasadiOptions:
         codegen.mode(self.codegen)
 
 
+@dataclass(frozen=True)
+class FlatNLP:
+    """The casadi backend's NLP in declaration order (what its consumers read)."""
+
+    x: ca.SX
+    p: ca.SX
+    f: ca.SX
+    g: ca.SX
+    pval: np.ndarray
+    x0: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+
+
 _DERIVATIVES: dict[str, dict[str, Any]] = {}  # NLP structure hash -> derivative functions
 _DERIVATIVE_NAMES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l"}
 
@@ -86,15 +103,10 @@ class CasadiBackend(Backend):
         self._keep: list[Any] = []
         self._nx = 0
         self._p, self._pval = [], []
-        self._g, self._lbg, self._ubg, self._gtags = [], [], [], []
+        self._g, self._lbg, self._ubg = [], [], []
         self._ng = 0
         self._f = ca.SX(0)
-        # solver = "fatrop": segment transcriptions declare the NLP stage by stage
-        self.stagewise = None
-        if self.options.solver == "fatrop":
-            from climbopt_plugins.backends import fatrop_stages
-
-            self.stagewise = lambda kit, ocp: fatrop_stages.transcribe_stagewise(kit, ocp, self)
+        self.structure: StageStructure | None = None
 
     # -- verbs ------------------------------------------------------------------------------------
     def parameter(self, name, value):
@@ -123,7 +135,6 @@ class CasadiBackend(Backend):
         self._g.append(e)
         self._lbg.append(_vec(lb, n))
         self._ubg.append(_vec(ub, n))
-        self._gtags.append((tag, self._ng, n))
         self._ng += n
 
     def minimize(self, expr):
@@ -136,6 +147,19 @@ class CasadiBackend(Backend):
     def set_initial(self, var, value):
         blk, _ = self._offset[id(var)]
         self._x0[blk] = _vec(value, self._x0[blk].size)
+
+    def bind_structure(self, structure):
+        self.structure = structure
+
+    def nlp(self) -> FlatNLP:
+        """The NLP as declared: CasADi SX vectors and numeric bounds, declaration order."""
+        return FlatNLP(
+            x=ca.vertcat(*self._x), p=ca.vertcat(*self._p), f=ca.SX(self._f),
+            g=ca.vertcat(*self._g),
+            pval=np.concatenate(self._pval) if self._pval else np.zeros(0),
+            x0=np.concatenate(self._x0), lbx=np.concatenate(self._lbx),
+            ubx=np.concatenate(self._ubx), lbg=np.concatenate(self._lbg),
+            ubg=np.concatenate(self._ubg))
 
     # -- solve ------------------------------------------------------------------------------------
     def _ipopt_options(self, options):
@@ -156,15 +180,11 @@ class CasadiBackend(Backend):
             from climbopt_plugins.backends import fatrop_stages
 
             return fatrop_stages.solve(self, options, warm_start)
-        x = ca.vertcat(*self._x)
-        p = ca.vertcat(*self._p)
-        g = ca.vertcat(*self._g)
-        pval = np.concatenate(self._pval) if self._pval else np.zeros(0)
-        nlp = {"x": x, "p": p, "f": self._f, "g": g}
+        flat = self.nlp()
+        x, p, g, pval = flat.x, flat.p, flat.g, flat.pval
+        nlp = {"x": x, "p": p, "f": flat.f, "g": g}
         opts = self._ipopt_options(options)
-        x0 = np.concatenate(self._x0)
-        args = dict(x0=x0, p=pval, lbx=np.concatenate(self._lbx), ubx=np.concatenate(self._ubx),
-                    lbg=np.concatenate(self._lbg), ubg=np.concatenate(self._ubg))
+        args = dict(x0=flat.x0, p=pval, lbx=flat.lbx, ubx=flat.ubx, lbg=flat.lbg, ubg=flat.ubg)
         if warm_start is not None:
             if np.size(warm_start.get("x", [])) == x.numel():
                 args["x0"] = np.asarray(warm_start["x"], float)
@@ -183,15 +203,18 @@ class CasadiBackend(Backend):
         elif self.options.derivatives == "blocks":
             from climbopt_plugins.backends import blocks, codegen
 
-            gs, cinfo = codegen.lower(blocks.groups(x, p, g, self._gtags),
+            if self.structure is None:
+                raise RuntimeError("derivatives = 'blocks' needs the NLP's stage structure "
+                                   "(bind_structure); use derivatives = 'expanded'")
+            gs, cinfo = codegen.lower(blocks.groups(x, p, g, blocks.row_blocks(self.structure)),
                                       self.options.codegen)
-            fns = blocks.assemble(x, p, self._f, gs)
+            fns = blocks.assemble(x, p, flat.f, gs)
             info.update(cinfo, block_groups=len(gs))
             solver = ca.nlpsol("climbopt", "ipopt", fns["nlp"],
                                {**opts, "calc_lam_p": False, "no_nlp_grad": True,
                                 **{k: fns[k] for k in _DERIVATIVE_NAMES}})
         else:
-            key = hashlib.sha256(ca.Function("nlp", [x, p], [self._f, g]).serialize()
+            key = hashlib.sha256(ca.Function("nlp", [x, p], [flat.f, g]).serialize()
                                  .encode()).hexdigest()
             cached = _DERIVATIVES.get(key)
             solver = ca.nlpsol("climbopt", "ipopt", nlp, {**opts, **(cached or {})})

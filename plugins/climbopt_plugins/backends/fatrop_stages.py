@@ -1,28 +1,28 @@
 """The multiphase climb as a stage-wise OCP for CasADi's ``fatrop`` (``[backend] solver =
-"fatrop"`` on the casadi backend; docs/fatrop.md).
+"fatrop"`` on the casadi backend; docs/fatrop.md), lowered from the NLP's stage structure.
 
 fatrop (through ``nlpsol`` with ``structure_detection = "manual"``) takes the NLP
 x = [x_0, u_0, x_1, u_1, ..., x_N, u_N] with constraints [gap_0; path_0; gap_1; ...; path_N],
 where every gap row block reads ``x_{k+1} - F(x_k, u_k)`` (coefficient exactly +1 on x_{k+1}),
 every path row depends on (x_k, u_k) of its own stage only, and the Lagrangian Hessian is block
-diagonal per stage. The multiphase NLP of :class:`climbopt.nlp.assembly.SegmentTranscription`
-breaks that in four places, and the assembly here rewrites each into an equivalent stage-wise form
-(same optimum, a few more variables):
+diagonal per stage. The multiphase NLP (climbopt.nlp.assembly) breaks that in four places; this
+module rewrites each into an equivalent stage-wise form (same optimum, a few more variables),
+reading only the stage structure (climbopt.nlp.stages) and the backend's flat NLP:
 
-- the free step h of a phase (one variable for all its segments) -> a state ``h`` with zero
-  dynamics, copied stage to stage; the next phase's h is a control of the stage before it;
+- the free step h of a phase (one variable for all its segments) -> a state ``h`` copied stage
+  to stage; the next phase's h is a control of the stage before it;
 - the stride-time constraint sum_n h(n) M(n) = dt -> an accumulated-time state t
   (t_0 = 0, t_{k+1} = t_k + h_k) with the terminal constraint t_N = dt;
-- the projected stance continuity (q+ = q_end + J(q+)^T mu, implicit in q+) and the lift-off
-  condition (on the last node with the last segment's torque) -> the projected node is a control
-  of the segment's stage (under its usual name), held by the projection residual as a path
-  constraint, and the next state is a copy of it (an explicit gap);
+- a projected end node (stance: implicit in the node itself) -> the node is a control of its
+  segment's stage, held by the projection residual as a path constraint, and the next state is a
+  copy of it (an explicit gap);
 - the plastic impact -> a stage of its own: state (q, qd-), controls (qd+, impulse, the landing's
   h), path constraints impact + touchdown, gap (q, qd+).
 
-Everything a segment transcription declares through ``ctx.var`` / ``ctx.impose`` becomes a
-control / path constraint of the segment's stage, so every segment transcription whose end state
-is an expression of its own variables runs unchanged.
+Each stage's path constraints and its share of the objective (the objective must be separable,
+climbopt.plugin.interfaces.Objective) are the flat NLP's own expressions with the stage's copies
+substituted. The primal and dual results map back onto the flat NLP, so a fatrop solution and an
+IPOPT solution of the same spec are interchangeable warm starts.
 """
 
 from __future__ import annotations
@@ -31,13 +31,13 @@ import contextlib
 import os
 import sys
 import time
-from typing import Any
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from climbopt.nlp.assembly import Check, Discretization, Node, SegmentContext
 from climbopt.nlp.result import BackendResult
+from climbopt.nlp.stages import StageStructure
 from climbopt_plugins.backends import fatrop_blasfeo
 from climbopt_plugins.backends.fatrop_options import (
     fatrop_options,
@@ -47,223 +47,192 @@ from climbopt_plugins.backends.fatrop_options import (
 )
 
 
-class StageLayout:
-    """Which stage, and whether state / control, each variable block of a casadi backend is;
-    which stage, and whether gap / path, each constraint block is."""
+@dataclass(frozen=True)
+class StageNLP:
+    """The stage-wise NLP: its x (new order), the source of each entry in the flat NLP's
+    variables (an SX of the flat x), g and bounds, the stage sizes, and where each flat
+    variable and constraint row went."""
 
-    def __init__(self, bk):
-        self.bk = bk
-        self.cur = 0
-        self.var: dict[int, tuple[int, str]] = {}  # variable block -> (stage, "x" | "u")
-        self.states: dict[int, list[int]] = {}  # stage -> state blocks, in gap-row order
-        self.con: dict[int, tuple[int, str]] = {}  # constraint block -> (stage, "gap" | "path")
-        self.src: dict[int, Any] = {}  # id(copy variable) -> its value in original variables
-        self.copies: list[tuple[Any, Any]] = []  # (copy variable, source expression)
-
-    def _block(self, v) -> int:
-        return self.bk._offset[id(v)][0]
-
-    def state(self, v, stage: int, copy_of=None):
-        self.var[self._block(v)] = (stage, "x")
-        self.states.setdefault(stage, []).append(self._block(v))
-        if copy_of is not None:
-            src = self.orig(copy_of)
-            self.src[id(v)] = src
-            self.copies.append((v, src))
-        return v
-
-    def orig(self, expr):
-        """``expr`` (a variable or a sum of variables) in terms of original variables."""
-        if id(expr) in self.src:
-            return self.src[id(expr)]
-        return expr
-
-    def gap(self, stage: int):
-        self.con[len(self.bk._g) - 1] = (stage, "gap")
-
-    def sweep(self):
-        """Every block not yet placed belongs to the current stage (control / path)."""
-        for b in range(len(self.bk._x)):
-            self.var.setdefault(b, (self.cur, "u"))
-        for b in range(len(self.bk._g)):
-            self.con.setdefault(b, (self.cur, "path"))
-
-    def structure(self):
-        """(x permutation, g permutation, nx, nu, ng): new order -> declaration index."""
-        self.sweep()
-        bk = self.bk
-        xoff = np.cumsum([0] + [v.numel() for v in bk._x])
-        goff = np.cumsum([0] + [g.numel() for g in bk._g])
-        N = self.cur
-        px, pg, nx, nu, ng = [], [], [], [], []
-        for k in range(N + 1):
-            sb = self.states.get(k, [])
-            cb = [b for b, (s, r) in self.var.items() if s == k and r == "u"]
-            for b in sb + sorted(cb):
-                px += range(xoff[b], xoff[b + 1])
-            nx.append(int(sum(xoff[b + 1] - xoff[b] for b in sb)))
-            nu.append(int(sum(xoff[b + 1] - xoff[b] for b in cb)))
-            gaps = [b for b, (s, r) in self.con.items() if s == k and r == "gap"]
-            paths = sorted(b for b, (s, r) in self.con.items() if s == k and r == "path")
-            if k < N and len(gaps) != 1:
-                raise RuntimeError(f"fatrop: stage {k} has {len(gaps)} gap blocks, needs one")
-            for b in gaps + paths:
-                pg += range(goff[b], goff[b + 1])
-            ng.append(int(sum(goff[b + 1] - goff[b] for b in paths)))
-        return np.array(px, int), np.array(pg, int), nx, nu, ng
+    x: ca.SX
+    source: ca.SX  # x's values as expressions of the flat x (copies, accumulated time)
+    f: ca.SX
+    g: ca.SX
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    nx: list[int]
+    nu: list[int]
+    ng: list[int]
+    x_of_flat: np.ndarray  # flat variable index -> index in x
+    g_of_flat: np.ndarray  # flat constraint row -> row in g (-1: rewritten)
+    stride_row: int  # the row of t_N = dt, which stands for the flat stride-time row
+    stride_flat: int  # the flat stride-time row
 
 
-# -- the stage-wise assembly ---------------------------------------------------------------------
-def transcribe_stagewise(kit, ocp, bk) -> Discretization:
-    """The same NLP as :meth:`SegmentTranscription.transcribe`, declared stage by stage."""
-    L = StageLayout(bk)
-    bk.stage_layout = L
-    m = ocp.model
-    n = m.n
-    disc = Discretization(ocp)
-    p = bk.parameter("p", ocp.p)
-    phases = ocp.phases
-    dt = ocp.dt
-    h0 = kit.step_bounds(ocp, phases[0])[2]
-    imp = kit.impose
-
-    def record(v, role):
-        disc.roles.append((v, role))
-        return v
-
-    def h_bounds(ph):
-        return kit.step_bounds(ocp, ph)[:2]
-
-    def new_state(stage, names, ends, roles, t_src):
-        """State (q, qd, h, t) of ``stage`` with the gap x - ends of the stage before."""
-        q_end, qd_end, h_end, t_end = ends
-        qn, qdn, hn, tn = names
-        q = bk.variable(qn, n, tag=qn)
-        qd = bk.variable(qdn, n, tag=qdn)
-        h = bk.variable(hn, 1, init=h0, tag=hn)
-        t = bk.variable(tn, 1, init=t_src, tag=tn)
-        L.state(q, stage, copy_of=roles.get("q_copy"))
-        L.state(qd, stage, copy_of=roles.get("qd_copy"))
-        L.state(h, stage, copy_of=h_end)
-        L.state(t, stage)
-        L.src[id(t)] = L.orig(t_end[0]) + L.orig(t_end[1])
-        L.copies.append((t, L.src[id(t)]))
-        for v, key in ((q, "q"), (qd, "qd")):
-            if key in roles:
-                record(v, roles[key])
-        record(h, roles["h"])
-        t_next = t_end[0] + t_end[1]
-        bk.constraint(ca.vertcat(q - q_end, qd - qd_end, h - h_end, t - t_next), 0.0, 0.0,
-                      tag=f"stage/{stage - 1}/gap")
-        L.gap(stage - 1)
-        tag = roles["tag"]
-        disc.checks.append(Check(f"{tag}/continuity_q", "continuity", roles["phase"],
-                                 q - q_end, np.zeros(n), np.zeros(n), ocp.coord_units))
-        disc.checks.append(Check(f"{tag}/continuity_qd", "continuity", roles["phase"],
-                                 qd - qd_end, np.zeros(n), np.zeros(n), ocp.rate_units))
-        disc.checks.append(Check(f"{tag}/stage_copy", "stage_copy", roles["phase"],
-                                 ca.vertcat(h - h_end, t - t_next), np.zeros(2), np.zeros(2),
-                                 ["s", "s"]))
-        return q, qd, h, t
-
-    # stage 0: the start pose at rest, phase 0's step, t = 0
-    ph0 = phases[0]
-    q0i = ocp.qi(ocp.q_start)
-    q = record(bk.variable(f"{ph0.name}/0/q", n, q0i, q0i, 0.0, f"{ph0.name}/0/q"),
-               ("q", 0, 0.0))
-    qd = record(bk.variable(f"{ph0.name}/0/qd", n, 0.0, 0.0, 0.0, f"{ph0.name}/0/qd"),
-                ("qd", 0, 0.0))
-    lo, hi = h_bounds(ph0)
-    h = record(bk.variable(f"{ph0.name}/h", 1, lo, hi, h0, f"{ph0.name}/h"), ("h", 0, 0.0))
-    t = bk.variable("stage/0/t", 1, 0.0, 0.0, 0.0, "stage/0/t")
-    for v in (q, qd, h, t):
-        L.state(v, 0)
-    L.src[id(t)] = ca.SX(0)
-    L.copies.append((t, L.src[id(t)]))
-    stage = 0
-    h_orig = [h]
-    seg_done = 0
-    for iph, ph in enumerate(phases):
-        M = ph.segments
-        if iph > 0 and ph.added:  # the impact: a stage of its own
-            L.cur = stage
-            qd_plus = bk.variable(f"{ph.name}/impact/qd+", n, tag=f"{ph.name}/impact/qd+")
-            disc.roles.append((qd_plus, ("qd", iph, 0.0)))
-            lo, hi = h_bounds(ph)
-            h_new = record(bk.variable(f"{ph.name}/h", 1, lo, hi, h0, f"{ph.name}/h"),
-                           ("h", iph, 0.0))
-            h_orig.append(h_new)
-            k_c = len(ph.contacts)
-            Lam = bk.variable(f"{ph.name}/impact/impulse", k_c, tag=f"{ph.name}/impact/impulse")
-            r = bk.apply(m.sym.impact_residual(ph.contacts), q, qd, qd_plus, Lam, p)
-            imp(bk, disc, r, n + k_c, f"{ph.name}/impact", "impact", ph.name,
-                ocp.momentum_units + ocp.contact_units(ph.contacts, "rate"))
-            cf = m.sym.constraint_values(ph.added)
-            target = np.asarray(cf(ocp.qi(ocp.q_end), ocp.p)).ravel()
-            imp(bk, disc, bk.apply(cf, q, p) - target, len(ph.added), f"{ph.name}/touchdown",
-                "touchdown", ph.name, ocp.contact_units(ph.added, "value"))
-            disc.impacts.append((iph, q, qd, qd_plus))
-            L.sweep()
-            stage += 1
-            q, qd, h, t = new_state(
-                stage, (f"{ph.name}/0/q@stage", f"{ph.name}/0/qd@stage", f"{ph.name}/h@0",
-                        f"stage/{stage}/t"),
-                (q, qd_plus, h_new, (t, 0.0)),
-                {"q_copy": q, "qd_copy": qd_plus, "h": ("h", iph, 0.0), "q": ("q", iph, 0.0),
-                 "qd": ("qd", iph, 0.0),
-                 "tag": f"{ph.name}/impact", "phase": ph.name}, t_src=seg_done * h0)
-        elif iph > 0:
-            h_orig.append(h)  # declared by the stage before (see below)
-        disc.h.append(h_orig[iph])
-        nodes = [Node(iph, 0, q, qd)]
-        taus = []
-        nxt = phases[iph + 1] if iph + 1 < len(phases) else None
-        for k in range(M):
-            L.cur = stage
-            if k > 0:
-                kit._wall(bk, ocp, disc, ph, q, p, f"{ph.name}/{k}")
-            tau = kit.torque(bk, disc, iph, ph, k)
-            taus.append(tau)
-            ctx = SegmentContext(kit, bk, ocp, disc, iph, ph, k, q, qd, tau, h, p)
-            out = kit.segment(ctx)
-            for j, pt in enumerate(out.points):
-                kit.point_constraints(bk, disc, iph, ph, k, j, pt, tau, h, p)
-            last = k + 1 == M
-            roles = {"h": ("h", iph, 0.0), "tag": f"{ph.name}/{k}", "phase": ph.name}
-            names = [f"{ph.name}/{k + 1}/q", f"{ph.name}/{k + 1}/qd", f"{ph.name}/h@{k + 1}",
-                     f"stage/{stage + 1}/t"]
-            if ph.contacts:  # the projected node: a control here, copied into the next state
-                qn = record(bk.variable(names[0], n, tag=names[0]), ("q", iph, (k + 1) / M))
-                qdn = record(bk.variable(names[1], n, tag=names[1]), ("qd", iph, (k + 1) / M))
-                kit._projected_continuity(bk, ocp, disc, ph, k, qn, qdn, out, q, p)
-                if last and ph.released:
-                    kit._liftoff(bk, ocp, disc, iph, ph, qn, qdn, tau, p)
-                ends_q, ends_qd = qn, qdn
-                roles.update(q_copy=qn, qd_copy=qdn)
-                names[0] += "@stage"
-                names[1] += "@stage"
+def lower(flat, st: StageStructure) -> StageNLP:
+    """The stage-wise NLP of ``st`` on the casadi backend's flat NLP ``flat``."""
+    if st.objective_of is None:
+        raise RuntimeError("fatrop: the objective is not separable by stage (Objective."
+                           "separable); solve it with IPOPT")
+    S, n = st.stages, st.ocp.model.n
+    N = len(S)
+    h_of = [ph.h.handle for ph in st.phases]
+    # the phase whose step each stage's h state carries (an impact carries the one before)
+    hp = []
+    for i, s in enumerate(S):
+        hp.append(s.phase if s.kind == "segment" else hp[i - 1])
+    hp.append(hp[-1])
+    X, src = [], []  # per stage: state parts (q, qd, h, t) and their sources
+    t_src: ca.SX = ca.SX(0)
+    for i in range(N + 1):
+        prev = S[i - 1] if i > 0 else None
+        if i == 0:
+            q, qd, h = S[0].start.q, S[0].start.qd, h_of[hp[0]]
+            sq, sqd = q, qd
+        else:
+            if prev.continuity == "explicit":
+                q, qd = prev.end.q, prev.end.qd
+                sq, sqd = q, qd
             else:
-                ends_q, ends_qd = out.q_end, out.qd_end
-            roles.update(q=("q", iph, (k + 1) / M), qd=("qd", iph, (k + 1) / M))
-            h_end = h
-            if last and nxt is not None and not nxt.added:  # the next phase's step
-                lo, hi = h_bounds(nxt)
-                h_end = record(bk.variable(f"{nxt.name}/h", 1, lo, hi, h0, f"{nxt.name}/h"),
-                               ("h", iph + 1, 0.0))
-                roles["h"] = ("h", iph + 1, 0.0)
-            L.sweep()
-            stage += 1
-            seg_done += 1
-            q, qd, h, t = new_state(stage, names, (ends_q, ends_qd, h_end, (t, ctx.h)), roles,
-                                    t_src=seg_done * h0)
-            nodes.append(Node(iph, k + 1, q, qd))
-        disc.nodes.append(nodes)
-        disc.tau.append(taus)
-    L.cur = stage
-    imp(bk, disc, t - dt, 1, "stride_time", "stride_time", "all", ["s"])
-    kit._final_rest(bk, ocp, disc, q, qd)
-    L.sweep()
-    return disc
+                q, qd = ca.SX.sym(f"stage{i}/q", n), ca.SX.sym(f"stage{i}/qd", n)
+                sq, sqd = prev.end.q, prev.end.qd
+            h = ca.SX.sym(f"stage{i}/h")
+            if prev.kind == "segment":
+                t_src = t_src + h_of[hp[i - 1]]
+        t = ca.SX.sym(f"stage{i}/t")
+        X.append((q, qd, h, t))
+        src.append((sq, sqd, h_of[hp[i]], t_src))
+    x_parts, s_parts, g_parts, lbg, ubg = [], [], [], [], []
+    lbx, ubx = [], []
+    nx, nu, ng = [], [], []
+    placed_x: dict[int, int] = {}  # flat offset -> x offset, per flat variable block
+    placed_g: dict[int, int] = {}  # flat row -> g row
+    xoff = [0]
+    goff = [0]
+
+    def put_x(sym, source, lo, hi, flat_offset=None):
+        if flat_offset is not None:
+            placed_x[flat_offset] = xoff[0]
+        x_parts.append(sym)
+        s_parts.append(source)
+        k = sym.numel()
+        lbx.append(np.broadcast_to(lo, (k,)))
+        ubx.append(np.broadcast_to(hi, (k,)))
+        xoff[0] += k
+        return k
+
+    flat_var = {id(v.handle): v for v in st.variables}
+
+    def put_flat(handle) -> int:
+        v = flat_var[id(handle)]
+        return put_x(handle, handle, flat.lbx[v.index], flat.ubx[v.index], v.offset)
+
+    def put_g(expr, lo, hi, flat_rows=None):
+        if flat_rows is not None:
+            for j, r in enumerate(flat_rows):
+                placed_g[r] = goff[0] + j
+        e = ca.vec(ca.SX(expr))
+        g_parts.append(e)
+        lbg.append(np.broadcast_to(lo, (e.numel(),)))
+        ubg.append(np.broadcast_to(hi, (e.numel(),)))
+        goff[0] += e.numel()
+        return e.numel()
+
+    for i in range(N + 1):
+        q, qd, h, t = X[i]
+        sub_from, sub_to = [], []
+        if i > 0 and S[i - 1].continuity != "explicit":
+            sub_from += [S[i - 1].end.q, S[i - 1].end.qd]
+            sub_to += [q, qd]
+        if i > 0:
+            sub_from.append(h_of[hp[i]])
+            sub_to.append(h)
+
+        def local(e, sub_from=sub_from, sub_to=sub_to):
+            e = ca.SX(e)
+            return ca.substitute([e], sub_from, sub_to)[0] if sub_from else e
+
+        # state
+        k = 0
+        for part, sp in zip((q, qd, h, t), src[i]):
+            if i == 0 and part is not t:
+                k += put_flat(part)
+            elif i > 0 and part is q and S[i - 1].continuity == "explicit":
+                k += put_flat(part)
+            elif i > 0 and part is qd and S[i - 1].continuity == "explicit":
+                k += put_flat(part)
+            else:
+                lo = 0.0 if part is t and i == 0 else -np.inf
+                hi = 0.0 if part is t and i == 0 else np.inf
+                k += put_x(part, sp, lo, hi)
+        nx.append(k)
+        if i == N:  # the terminal stage: the end pose at rest and t_N = dt
+            nu.append(0)
+            rows = 0
+            for c in st.constraints:
+                if c.rows is not None and c.kind in ("final_pose", "final_rest"):
+                    rows += put_g(local(c.expr), c.lb, c.ub, c.rows)
+            stride = next(c for c in st.constraints if c.kind == "stride_time")
+            stride_row = goff[0]
+            rows += put_g(t - st.ocp.dt, 0.0, 0.0)
+            ng.append(rows)
+            break
+        s = S[i]
+        # controls: the stage's own blocks, a projected end node, the next phase's step
+        k = 0
+        for v in s.variables:
+            k += put_flat(v.handle)
+        if s.continuity != "explicit" and s.kind == "segment":
+            k += put_flat(s.end.q) + put_flat(s.end.qd)
+        changes = hp[i + 1] != hp[i]
+        if changes:
+            k += put_flat(h_of[hp[i + 1]])
+        nu.append(k)
+        # the gap: x_{i+1} - F(x_i, u_i)
+        qn, qdn, hn, tn = X[i + 1]
+        if s.continuity == "explicit":
+            cq, cqd = s.closing
+            put_g(local(cq.expr), 0.0, 0.0, cq.rows)
+            put_g(local(cqd.expr), 0.0, 0.0, cqd.rows)
+        else:
+            put_g(qn - (s.end.q if s.kind == "segment" else q), 0.0, 0.0)
+            put_g(qdn - s.end.qd, 0.0, 0.0)
+        put_g(hn - (h_of[hp[i + 1]] if changes else h), 0.0, 0.0)
+        put_g(tn - t - (h if s.kind == "segment" else 0.0), 0.0, 0.0)
+        # path constraints of the stage
+        closing = {id(c) for c in s.closing} if s.continuity == "explicit" else set()
+        rows = 0
+        for c in s.constraints:
+            if c.rows is not None and id(c) not in closing:
+                rows += put_g(local(c.expr), c.lb, c.ub, c.rows)
+        ng.append(rows)
+    # the objective: each stage's share, with that stage's copies
+    f = ca.SX(0)
+    for i, s in enumerate(S):
+        if s.quad:
+            term = ca.SX(st.objective_of([i]))
+            if i > 0:
+                frm, to = [h_of[hp[i]]], [X[i][2]]
+                if S[i - 1].continuity != "explicit":
+                    frm += [S[i - 1].end.q, S[i - 1].end.qd]
+                    to += [X[i][0], X[i][1]]
+                term = ca.substitute([term], frm, to)[0]
+            f = f + term
+    x_of_flat = np.full(flat.x.numel(), -1)
+    for v in st.variables:
+        if v.offset in placed_x:
+            x_of_flat[v.index] = np.arange(placed_x[v.offset], placed_x[v.offset] + v.size)
+    if (x_of_flat < 0).any():
+        missing = [v.name for v in st.variables if v.offset not in placed_x]
+        raise RuntimeError(f"fatrop: variables in no stage: {missing[:5]}")
+    g_of_flat = np.full(flat.g.numel(), -1)
+    for r, j in placed_g.items():
+        g_of_flat[r] = j
+    return StageNLP(ca.vertcat(*x_parts), ca.vertcat(*[ca.vec(ca.SX(e)) for e in s_parts]), f,
+                    ca.vertcat(*g_parts), np.concatenate(lbx), np.concatenate(ubx),
+                    np.concatenate(lbg), np.concatenate(ubg), nx, nu, ng, x_of_flat, g_of_flat,
+                    stride_row, stride.rows[0])
 
 
 # -- solving ---------------------------------------------------------------------------------
@@ -272,52 +241,47 @@ def _np(v) -> np.ndarray:
 
 
 def solve(bk, options=None, warm_start=None) -> BackendResult:
-    """Solve the stage-wise NLP on ``bk`` (a casadi backend) with fatrop; results come back in
-    the backend's declaration order, like an IPOPT solve."""
-    L = getattr(bk, "stage_layout", None)
-    x = ca.vertcat(*bk._x)
-    g = ca.vertcat(*bk._g)
-    nxv, ngv = x.numel(), g.numel()
-    if L is None:
-        raise RuntimeError("fatrop: the transcription declared no stage structure (only segment "
-                           "transcriptions present stages; see docs/fatrop.md)")
-    px, pg, nx, nu, ng = L.structure()
-    p = ca.vertcat(*bk._p)
-    pval = np.concatenate(bk._pval) if bk._pval else np.zeros(0)
-    nlp = {"x": x[px.tolist()], "p": p, "f": bk._f, "g": g[pg.tolist()]}
+    """Solve the NLP on ``bk`` (a casadi backend with its stage structure bound) with fatrop;
+    results come back in the flat NLP's declaration order, like an IPOPT solve."""
+    flat = bk.nlp()
+    if bk.structure is None:
+        raise RuntimeError("fatrop: no stage structure was bound to the backend")
+    x, p, pval = flat.x, flat.p, flat.pval
+    nxv, ngv = x.numel(), flat.g.numel()
+    t_low = time.perf_counter()
+    sn = lower(flat, bk.structure)
+    nlp = {"x": sn.x, "p": p, "f": sn.f, "g": sn.g}
     extra, ignored = fatrop_options(bk, options)
     warm = warm_start is not None and np.size(warm_start.get("x", [])) == nxv
     extra["fatrop"] = with_barrier(extra["fatrop"], warm)
-    opts = {"structure_detection": "manual", "N": len(nx) - 1, "nx": nx, "nu": nu, "ng": ng,
-            "print_time": False, **extra}
-    x0 = np.asarray(warm_start["x"], float) if warm else np.concatenate(bk._x0)
-    lbx, ubx = np.concatenate(bk._lbx), np.concatenate(bk._ubx)
-    lbg, ubg = np.concatenate(bk._lbg), np.concatenate(bk._ubg)
+    opts = {"structure_detection": "manual", "N": len(sn.nx) - 1, "nx": sn.nx, "nu": sn.nu,
+            "ng": sn.ng, "print_time": False, **extra}
+    x_flat0 = np.asarray(warm_start["x"], float) if warm else flat.x0
+    x0 = _np(ca.Function("sources", [x], [sn.source])(x_flat0))
     message, blasfeo = "", ""
     log, level = log_file(bk, options)
     if log is not None:
         opts["fatrop"]["print_level"] = level
+    lower_seconds = time.perf_counter() - t_low
     t0 = time.perf_counter()
     try:
         blasfeo = fatrop_blasfeo.activate(bk.options.blasfeo)
         with _stdout_to(log):
             solver = ca.nlpsol("climbopt_fatrop", "fatrop", nlp, opts)
             t0 = time.perf_counter()
-            sol = solver(x0=x0[px], p=pval, lbx=lbx[px], ubx=ubx[px], lbg=lbg[pg], ubg=ubg[pg])
+            sol = solver(x0=x0, p=pval, lbx=sn.lbx, ubx=sn.ubx, lbg=sn.lbg, ubg=sn.ubg)
         stats = solver.stats()
         status, rs = from_fatrop(stats.get("unified_return_status", ""),
                                  stats.get("return_status"))
-        xs = np.empty(nxv)
-        xs[px] = _np(sol["x"])
-        lam_x = np.empty(nxv)
-        lam_x[px] = _np(sol["lam_x"])
-        lam_g = np.empty(ngv)
-        lam_g[pg] = _np(sol["lam_g"])
+        xs_stage, lx, lg = _np(sol["x"]), _np(sol["lam_x"]), _np(sol["lam_g"])
+        xs, lam_x = xs_stage[sn.x_of_flat], lx[sn.x_of_flat]
+        lam_g = np.where(sn.g_of_flat >= 0, lg[np.maximum(sn.g_of_flat, 0)], 0.0)
+        lam_g[sn.stride_flat] = lg[sn.stride_row]
         f = float(sol["f"])
     except RuntimeError as exc:  # structure rejected, or fatrop raised
         stats, rs, status = {}, "exception", "failed"
         message = str(exc).strip().splitlines()[-1] if str(exc).strip() else repr(exc)
-        xs, lam_x, lam_g, f = x0, np.zeros(nxv), np.zeros(ngv), np.nan
+        xs, lam_x, lam_g, f = x_flat0, np.zeros(nxv), np.zeros(ngv), np.nan
     seconds = time.perf_counter() - t0
     if ignored:
         message = (message + "; " if message else "") + f"ignored for fatrop: {sorted(ignored)}"
@@ -328,13 +292,15 @@ def solve(bk, options=None, warm_start=None) -> BackendResult:
         out = fn(xs, pval)
         return [_np(v) for v in out] if len(ex) > 1 else [_np(out)]
 
-    flat = {k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))}
-    flat.update(solver="fatrop", stages=len(nx) - 1, blasfeo=blasfeo)
+    flat_stats = {k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))}
+    flat_stats.update(solver="fatrop", stages=len(sn.nx) - 1, blasfeo=blasfeo,
+                      stage_variables=int(sn.x.numel()), stage_constraints=int(sn.g.numel()),
+                      lower_seconds=lower_seconds)
     return BackendResult(
         status=status, return_status=rs, acceptable=False,
         iterations=int(stats.get("iter_count", 0)), solve_seconds=seconds, objective=f,
         x=xs, lam_x=lam_x, lam_g=lam_g, n_variables=int(nxv), n_constraints=int(ngv),
-        stats=flat, evaluate=evaluate, message=message)
+        stats=flat_stats, evaluate=evaluate, message=message)
 
 
 @contextlib.contextmanager
@@ -367,38 +333,3 @@ def _flush_c_stdout() -> None:
         ctypes.CDLL(None).fflush(None)
     except (OSError, AttributeError):  # pragma: no cover - no libc symbols here
         pass
-
-
-# -- moving a primal point between the IPOPT and the stage-wise NLP ---------------------------
-def element_names(bk) -> list[str]:
-    """One name per scalar decision variable, in declaration order."""
-    out = []
-    for v in bk._x:
-        base = v.name() if v.numel() == 1 else None
-        out += [base] if base is not None else [v[i].name() for i in range(v.numel())]
-    return out
-
-
-def transfer(src_bk, x_src, dst_bk) -> np.ndarray:
-    """The primal point ``x_src`` of ``src_bk``'s NLP on ``dst_bk``'s NLP: variables matched by
-    name; the stage-wise copies (h per stage, accumulated time, projected-node copies) computed
-    from the originals. Raises KeyError when a variable of ``dst_bk`` has no source."""
-    src = dict(zip(element_names(src_bk), np.asarray(x_src, float)))
-    x = ca.vertcat(*dst_bk._x)
-    names = element_names(dst_bk)
-    out = np.array([src.get(nm, np.nan) for nm in names])
-    L = getattr(dst_bk, "stage_layout", None)
-    if L is not None and L.copies:
-        fill = np.where(np.isnan(out), 0.0, out)
-        fn = ca.Function("copies", [x], [ca.vertcat(*[ca.vec(ca.SX(e)) for _, e in L.copies])])
-        vals = _np(fn(fill))
-        i = 0
-        for v, _ in L.copies:
-            b, off = dst_bk._offset[id(v)]
-            k = v.numel()
-            out[off:off + k] = vals[i:i + k]
-            i += k
-    missing = [nm for nm, v in zip(names, out) if np.isnan(v)]
-    if missing:
-        raise KeyError(f"no source for {len(missing)} variables, e.g. {missing[:3]}")
-    return out

@@ -17,7 +17,12 @@ import casadi as ca
 import numpy as np
 
 from climbopt import hookimpl
-from climbopt.nlp.assembly import Point, SegmentContext, SegmentOut, SegmentTranscription
+from climbopt.nlp.assembly import (
+    InteriorPoint,
+    SegmentContext,
+    SegmentOut,
+    SegmentTranscription,
+)
 from climbopt.options import num
 
 
@@ -33,29 +38,33 @@ class Collocation(SegmentTranscription):
 
     def __init__(self, options=None):
         super().__init__(options)
-        tau = ca.collocation_points(self.options.degree, self.options.points)
-        C, D, B = ca.collocation_coeff(tau)
-        self.tau = [0.0] + [float(t) for t in tau]
+        # the collocation abscissae in [0, 1] (not torques: those are ctx.tau)
+        points = ca.collocation_points(self.options.degree, self.options.points)
+        C, D, B = ca.collocation_coeff(points)
+        self.abscissae = [0.0] + [float(t) for t in points]
         self.C = np.asarray(C)
         self.D = np.asarray(D).ravel()
         self.B = np.asarray(B).ravel()
+
+    def resolution(self):
+        return {"degree": self.options.degree, "points": self.options.points}
 
     def segment(self, ctx: SegmentContext) -> SegmentOut:
         d, n, nc = self.options.degree, ctx.n, ctx.nc
         Q, QD, LAM = [ctx.q0], [ctx.qd0], [None]
         for j in range(1, d + 1):
-            Q.append(ctx.var(f"c{j}/q", n, ("q", self.tau[j])))
-            QD.append(ctx.var(f"c{j}/qd", n, ("qd", self.tau[j])))
-            LAM.append(ctx.var(f"c{j}/lam", nc, ("lam", self.tau[j])) if nc else np.zeros(0))
+            Q.append(ctx.var(f"c{j}/q", n, ("q", self.abscissae[j])))
+            QD.append(ctx.var(f"c{j}/qd", n, ("qd", self.abscissae[j])))
+            LAM.append(ctx.var(f"c{j}/lam", nc, ("lam", self.abscissae[j])) if nc else np.zeros(0))
         points = []
         for j in range(1, d + 1):
             col = self.C[:, j - 1]
             dq = sum(float(col[r]) * Q[r] for r in range(d + 1))
             dqd = sum(float(col[r]) * QD[r] for r in range(d + 1))
-            res = ctx.bk.apply(ctx.dyn, Q[j], QD[j], dq, dqd, ctx.h, ctx.tau, LAM[j], ctx.p)
+            res = ctx.apply(ctx.dyn, Q[j], QD[j], dq, dqd, ctx.h, ctx.tau, LAM[j], ctx.p)
             ctx.impose(res, 2 * n + nc, "dynamics", ctx.dyn_units, sub=f"/{j}")
-            points.append(Point(Q[j], QD[j], LAM[j] if nc else None, float(self.B[j - 1]),
-                                self.tau[j]))
+            points.append(InteriorPoint(Q[j], QD[j], LAM[j] if nc else None,
+                                        float(self.B[j - 1]), self.abscissae[j]))
         q_end = sum(float(self.D[r]) * Q[r] for r in range(d + 1))
         qd_end = sum(float(self.D[r]) * QD[r] for r in range(d + 1))
         return SegmentOut(q_end, qd_end, points)

@@ -31,7 +31,12 @@ import casadi as ca
 import numpy as np
 
 from climbopt import hookimpl
-from climbopt.nlp.assembly import Point, SegmentContext, SegmentOut, SegmentTranscription
+from climbopt.nlp.assembly import (
+    InteriorPoint,
+    SegmentContext,
+    SegmentOut,
+    SegmentTranscription,
+)
 from climbopt.options import num
 from climbopt_plugins.transcriptions.rk import (
     explicit_step,
@@ -87,6 +92,10 @@ class MultipleShooting(SegmentTranscription):
                              + ", ".join(f"multiple_shooting x {b}" for b in allowed))
         return super().transcribe(ocp, bk)
 
+    def resolution(self):
+        o = self.options
+        return {"integrator": o.integrator, "order": o.order, "substeps": o.substeps}
+
     def segment(self, ctx: SegmentContext) -> SegmentOut:
         o = self.options
         S = o.substeps
@@ -113,7 +122,8 @@ class MultipleShooting(SegmentTranscription):
                 frac = (sub + c) / S
                 # force bounds at interior points only (PAPER-NOTES): a stage on the segment's
                 # end (Radau, RK4) is the next node, where lift-off may set the forces to zero
-                points.append(Point(Q, QD, lam if frac < 1.0 - 1e-12 else None, b / S, frac))
+                points.append(InteriorPoint(Q, QD, lam if frac < 1.0 - 1e-12 else None, b / S,
+                                            frac))
         return SegmentOut(y[0], y[1], points)
 
     # -- CasADi's own integrators (casadi backend only) -----------------------------------------
@@ -121,7 +131,7 @@ class MultipleShooting(SegmentTranscription):
         o = self.options
         S, n = o.substeps, ctx.n
         F = _segment_integrator(ctx.ocp.model.sym, ctx.phase.contacts, o.casadi_plugin, S)
-        xs = ctx.bk.apply(F, ctx.q0, ctx.qd0, ctx.tau, ctx.h, ctx.p)
+        xs = ctx.apply(F, ctx.q0, ctx.qd0, ctx.tau, ctx.h, ctx.p)
         f = ctx.ocp.model.sym.explicit_dynamics(ctx.phase.contacts)
         points = []
         w = np.full(S + 1, 1.0 / S)
@@ -132,8 +142,8 @@ class MultipleShooting(SegmentTranscription):
             else:
                 q, qd = xs[(j - 1) * 2 * n:(j - 1) * 2 * n + n], \
                     xs[(j - 1) * 2 * n + n:j * 2 * n]
-            lam = ctx.bk.apply(f, q, qd, ctx.tau, ctx.p)[1] if ctx.nc else None
-            points.append(Point(q, qd, lam, float(w[j]), j / S))
+            lam = ctx.apply(f, q, qd, ctx.tau, ctx.p)[1] if ctx.nc else None
+            points.append(InteriorPoint(q, qd, lam, float(w[j]), j / S))
         return SegmentOut(points[-1].q, points[-1].qd, points)
 
 

@@ -104,7 +104,7 @@ def implicit_step(ctx, tab: Tableau, y0, h_sub, label: str, frac0: float, dfrac:
     dQD = [lin(Ainv[j], [QD[m] - qd0 for m in range(s)]) for j in range(s)]
     stages = []
     for j in range(s):
-        res = ctx.bk.apply(ctx.dyn, Q[j], QD[j], dQ[j], dQD[j], h_sub, ctx.tau, LAM[j], ctx.p)
+        res = ctx.apply(ctx.dyn, Q[j], QD[j], dQ[j], dQD[j], h_sub, ctx.tau, LAM[j], ctx.p)
         ctx.impose(res, 2 * n + nc, "dynamics", ctx.dyn_units, sub=f"/{label}/{j + 1}")
         stages.append((Q[j], QD[j], LAM[j] if nc else None, float(tab.b[j]), float(tab.c[j])))
     # end of the step: y0 + b^T dY (for Radau IIA, whose last abscissa is 1, exactly Y_s)
@@ -142,7 +142,7 @@ def explicit_step(ctx, tab: Tableau, y0, h_sub, label: str = "erk", frac0: float
         fr = frac0 + dfrac * float(tab.c[j])
         qdd = ctx.var(f"{label}/s{j + 1}/qdd", n, ("qdd", fr))
         lam = ctx.var(f"{label}/s{j + 1}/lam", nc, ("lam", fr)) if nc else np.zeros(0)
-        res = ctx.bk.apply(res_fn, Qj, QDj, ctx.tau, qdd, lam, ctx.p)
+        res = ctx.apply(res_fn, Qj, QDj, ctx.tau, qdd, lam, ctx.p)
         ctx.impose(res, n + nc, "dynamics", units, sub=f"/{label}/{j + 1}")
         Kq.append(QDj)
         Kqd.append(qdd)

@@ -1,0 +1,128 @@
+"""A spec's plugins resolved once, and the checks that need them.
+
+:func:`climbopt.problem.spec.parse` checks a spec against the schema; :func:`resolve` then
+instantiates its plugins (the morphology and its derived model, the phase sequence, objective,
+transcription and the backend class) and checks what only they can tell: parameter values,
+the start pose's length, contact names in force bounds, one segment count per phase, the
+phases' contact groups, the transcription x backend pair and the initial-guess strategy. A run
+resolves its spec once (the result is memoised per process), so validation and the build share
+one model.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from climbopt.errors import SpecError
+from climbopt.mechanics.model import Model
+from climbopt.nlp.guess import STRATEGIES
+from climbopt.plugin.interfaces import (
+    Backend,
+    Morphology,
+    Objective,
+    PhaseDef,
+    PhaseSequence,
+    Transcription,
+)
+from climbopt.plugin.registry import registry
+from climbopt.problem.spec import Spec, apply_overrides, parse, read_toml
+
+MAX_SEGMENTS = 400  # per phase; more is almost certainly a typo (and would not fit in memory)
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """A checked spec with its plugins: the objects every run builds its problem from."""
+
+    spec: Spec
+    morphology: Morphology
+    model: Model
+    phase_sequence: PhaseSequence
+    phase_defs: tuple[PhaseDef, ...]
+    objective: Objective
+    transcription: Transcription
+    backend_cls: type[Backend]  # a backend holds one NLP: a fresh instance per problem
+
+
+_MEMO: dict[tuple[int, str], Resolved] = {}
+
+
+def resolve(spec: Spec) -> Resolved:
+    """The spec's plugins, instantiated and checked (memoised per process and registry)."""
+    reg = registry()
+    key = (id(reg), json.dumps(spec.to_dict(), sort_keys=True, default=str))
+    if key in _MEMO:
+        return _MEMO[key]
+    mcls = reg.get("morphology", spec.morphology.name)
+    morph = mcls()
+    try:
+        model = Model(morph, spec.morphology.params)
+    except ValueError as exc:
+        if isinstance(exc, SpecError):
+            raise
+        raise SpecError("morphology", str(exc)) from None
+    pose = spec.morphology.pose
+    if pose is not None and len(pose) != model.n:
+        raise SpecError("morphology.pose", f"must list {model.n} numbers (q = "
+                        f"{', '.join(model.coordinates)}); got {len(pose)}")
+    for tname in ("force_min", "force_max"):
+        for cname in (getattr(spec.limits, tname) or {}):
+            if cname not in model.contacts:
+                raise SpecError(f"limits.{tname}.{cname}", f"morphology {model.name!r} has no "
+                                f"contact constraint {cname!r}; it has: "
+                                f"{', '.join(model.contacts)}")
+    ph = spec.phases
+    seq = reg.get("phases", ph.name)(ph.options)
+    phase_defs = tuple(seq.phases())
+    _check_phases(spec, model, phase_defs)
+    tcls = reg.get("transcription", spec.transcription.name)
+    bcls = reg.get("backend", spec.backend.name)
+    allowed = tcls.supported_backends(spec.transcription.options)
+    if allowed is not None and bcls.name not in allowed:
+        pairs = ", ".join(f"{tcls.name} x {b}" for b in allowed)
+        raise SpecError("backend.name", f"transcription {tcls.name!r} does not run on backend "
+                        f"{bcls.name!r}; supported pairs: {pairs}")
+    strategy = spec.initial_guess.strategy
+    if strategy not in STRATEGIES:
+        raise SpecError("initial_guess.strategy", f"unknown strategy {strategy!r}; known: "
+                        f"{', '.join(STRATEGIES)}")
+    out = Resolved(spec, morph, model, seq, phase_defs,
+                   reg.get("objective", spec.objective.name)(spec.objective.options),
+                   tcls(spec.transcription.options), bcls)
+    if len(_MEMO) >= 16:
+        _MEMO.pop(next(iter(_MEMO)))
+    _MEMO[key] = out
+    return out
+
+
+def _check_phases(spec: Spec, model: Model, phase_defs: tuple[PhaseDef, ...]) -> None:
+    name, segments = spec.phases.name, spec.phases.segments
+    seg_list = (segments,) * len(phase_defs) if isinstance(segments, int) else segments
+    if len(seg_list) != len(phase_defs):
+        raise SpecError("phases.segments", f"needs one count per phase ({len(phase_defs)}: "
+                        f"{', '.join(p.name for p in phase_defs)}); got {len(seg_list)}")
+    for i, s in enumerate(seg_list):
+        if not 1 <= s <= MAX_SEGMENTS:
+            raise SpecError("phases.segments", f"each count must be 1..{MAX_SEGMENTS}; "
+                            f"got {s} for phase {phase_defs[i].name!r}")
+    for pd in phase_defs:
+        for g in pd.contacts:
+            if g != "all" and g not in model.contact_groups:
+                raise SpecError("phases.name", f"phase {pd.name!r} of {name!r} holds contact "
+                                f"group {g!r}, which morphology {model.name!r} lacks (groups: "
+                                f"{', '.join(model.contact_groups)})")
+
+
+def validate(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
+    """Validate raw spec data into a Spec: the schema, then everything its plugins check."""
+    spec = parse(data, base_dir)
+    resolve(spec)
+    return spec
+
+
+def load_spec(path, overrides=()) -> Spec:
+    """Read, override and validate a spec file."""
+    return validate(apply_overrides(read_toml(path), overrides), base_dir=Path(path).parent)

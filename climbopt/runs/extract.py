@@ -1,0 +1,158 @@
+"""From a backend's result to the numbers of a run (SI): nodes, torques, contact forces, the
+work of eq. 16, CoT (eq. 15), constraint values where they are imposed, the summary."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from climbopt.nlp.result import BackendResult
+from climbopt.nlp.stages import Constraint, StageStructure
+from climbopt.problem.spec import Spec
+from climbopt.runs.solution import SCHEMA_VERSION, Solution
+
+
+@dataclass(frozen=True)
+class Checked:
+    """A constraint block's values at the solution, in SI: value, bounds and violation."""
+
+    constraint: Constraint
+    value: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    violation: np.ndarray
+
+
+def extract(st: StageStructure, res: BackendResult, spec: Spec,
+            build_seconds: float) -> tuple[Solution, list[Checked]]:
+    """The Solution of a solve and every constraint block checked at its imposed points."""
+    ocp, m = st.ocp, st.ocp.model
+    nact = len(m.actuated)
+    exprs: list[Any] = [ph.h.handle for ph in st.phases]
+    for ph in st.phases:
+        for nd in ph.nodes:
+            exprs += [nd.q, nd.qd]
+    for ph in st.phases:
+        exprs += ph.tau
+    nq = len(exprs)
+    quad = st.quad
+    for qp in quad:
+        exprs += [qp.w, qp.qd, qp.tau]
+    nc = len(exprs)
+    exprs += [c.expr for c in st.constraints]
+    vals = res.values(exprs)
+    it = iter(vals[:nq])
+    f = ocp.f
+    h = [float(next(it).ravel()[0]) * f("s") for _ in st.phases]
+    t, Q, QD, PH = [], [], [], []
+    t_start = 0.0
+    for iph, ph in enumerate(st.phases):
+        for nd in ph.nodes:
+            Q.append(np.asarray(next(it)).ravel() * ocp.q_scale)
+            QD.append(np.asarray(next(it)).ravel() * ocp.qd_scale)
+            t.append(t_start + nd.seg * h[iph])
+            PH.append(iph)
+        t_start += h[iph] * ocp.phases[iph].segments
+    TAU, TSEG, SEGPH = [], [], []
+    t_start = 0.0
+    for iph, ph in enumerate(st.phases):
+        for k, _ in enumerate(ph.tau):
+            TAU.append(np.asarray(next(it)).ravel() * f("N m"))
+            TSEG.append(t_start + k * h[iph])
+            SEGPH.append(iph)
+        t_start += h[iph] * ocp.phases[iph].segments
+    # work per actuator at the quadrature points (eq. 16, |tau qd| directly)
+    work = np.zeros(nact)
+    peak_power = 0.0
+    qv = vals[nq:nc]
+    for i in range(len(quad)):
+        w = float(qv[3 * i].ravel()[0]) * f("s")
+        qd = np.asarray(qv[3 * i + 1]).ravel() * ocp.qd_scale
+        tau = np.asarray(qv[3 * i + 2]).ravel() * f("N m")
+        pw = np.abs(tau * qd[list(m.sym.act_index)])
+        work += w * pw
+        peak_power = max(peak_power, float(pw.max()))
+    # constraint values in SI at the points where they are imposed
+    checked = []
+    max_violation = 0.0
+    for c, v in zip(st.constraints, vals[nc:]):
+        v = np.asarray(v).ravel()
+        fac = np.array([f(u) for u in c.units])
+        viol = np.maximum(np.maximum(c.lb - v, v - c.ub), 0.0) * fac
+        viol = np.where(np.isnan(viol), np.inf, viol)
+        max_violation = max(max_violation, float(viol.max()) if viol.size else 0.0)
+        checked.append(Checked(c, v * fac, c.lb * fac, c.ub * fac, viol))
+    q_arr, qd_arr, tau_arr = np.array(Q), np.array(QD), np.array(TAU)
+    lam = node_forces(st, q_arr, qd_arr, np.array(PH), np.array(t), tau_arr, np.array(TSEG),
+                      np.array(SEGPH))
+    W = float(work.sum())
+    g, dy = m.params["g"], spec.task.jump_height
+    durations = [h[i] * ph.segments for i, ph in enumerate(ocp.phases)]
+    first_end = len(st.phases[0].nodes) - 1
+    summary = {
+        "status": res.status, "success": res.status == "optimal",
+        "acceptable": res.acceptable, "return_status": res.return_status,
+        "message": res.message,
+        "cot": W / (m.total_mass * g * dy), "objective": res.objective,
+        "work": dict(zip(m.actuated, work.tolist())),
+        "work_fraction": dict(zip(m.actuated, (work / W if W > 0 else work).tolist())),
+        "work_total": W, "potential_energy": m.total_mass * g * dy,
+        "flight_fraction": sum(d for d, ph in zip(durations, ocp.phases)
+                               if not ph.contacts) / spec.task.stride_time,
+        "liftoff_dx": float(Q[first_end][0] - Q[0][0]),
+        "peak_torque": float(np.abs(tau_arr).max()), "peak_power": peak_power,
+        "iterations": res.iterations, "build_seconds": build_seconds,
+        "solve_seconds": res.solve_seconds, "n_variables": res.n_variables,
+        "n_constraints": res.n_constraints, "max_violation": max_violation,
+        "final_pose_error": float(np.abs(Q[-1] - ocp.q_end).max()),
+        "phases": [{"name": ph.name, "contacts": list(ph.contacts), "duration": d}
+                   for ph, d in zip(ocp.phases, durations)],
+    }
+    arrays = {
+        "schema_version": np.array(SCHEMA_VERSION), "coordinates": np.array(m.coordinates),
+        "actuated": np.array(m.actuated), "t": np.array(t), "q": q_arr, "qd": qd_arr,
+        "phase": np.array(PH), "t_seg": np.array(TSEG), "seg_phase": np.array(SEGPH),
+        "tau": tau_arr, "lam": lam, "lam_names": np.array(m.contacts),
+        "phase_names": np.array([ph.name for ph in ocp.phases]),
+        "nlp_x": res.x, "nlp_lam_x": res.lam_x, "nlp_lam_g": res.lam_g,
+    }
+    return Solution(arrays, summary), checked
+
+
+def node_forces(st: StageStructure, q, qd, ph, t, tau, t_seg, seg_phase) -> np.ndarray:
+    """lam at the nodes from eq. 10, with the torque of the segment the node starts (or, for a
+    phase's last node, ends); NaN where a constraint is inactive."""
+    m = st.ocp.model
+    lam = np.full((len(t), len(m.contacts)), np.nan)
+    for i in range(len(t)):
+        phase = st.ocp.phases[ph[i]]
+        if not phase.contacts:
+            continue
+        segs = np.where(seg_phase == ph[i])[0]
+        k = segs[np.searchsorted(t_seg[segs], t[i] + 1e-15, side="right") - 1]
+        _, lm = m.forward_dynamics(q[i], qd[i], tau[k], phase.contacts)
+        lam[i, m.sym.rows(phase.contacts)] = lm
+    return lam
+
+
+def active_report(checked: list[Checked], tol: float = 1e-6) -> dict[str, Any]:
+    """Which torque, power, force and wall limits are hit, per phase."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for ch in checked:
+        c, v, lb, ub = ch.constraint, ch.value, ch.lb, ch.ub
+        if c.kind not in ("torque", "power", "force", "wall"):
+            continue
+        span = np.where(np.isfinite(ub - lb), np.abs(ub - lb), 1.0)
+        near = ((np.isfinite(lb) & (v - lb <= tol * np.maximum(span, 1e-12)))
+                | (np.isfinite(ub) & (ub - v <= tol * np.maximum(span, 1e-12))))
+        rec = out.setdefault(c.phase, {}).setdefault(c.kind, {"points": 0, "active": 0,
+                                                              "peak_ratio": 0.0})
+        rec["points"] += int(v.size)
+        rec["active"] += int(near.sum())
+        bound = np.where(np.isfinite(ub), np.abs(ub), np.abs(lb))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(bound > 0, np.abs(v) / bound, 0.0)
+        rec["peak_ratio"] = max(rec["peak_ratio"], float(np.nanmax(r)) if r.size else 0.0)
+    return out
