@@ -14,6 +14,6 @@ BUILTIN_PLUGINS += ",displaced_joints,stance_tailoff_flight_stance"
 os.environ["CLIMBOPT_PLUGINS"] = os.environ.get("CLIMBOPT_TEST_PLUGINS", BUILTIN_PLUGINS)
 matplotlib.use("Agg")
 # compiled block derivatives (casadi backend, codegen = "background") would start the C
-# compiler for every new structure the suite builds; tests/test_blocks.py tests that path in
-# a scratch cache, everything else uses CasADi's virtual machine
+# compiler for every new structure the suite builds; tests/integration/test_blocks.py tests
+# that path in a scratch cache, everything else uses CasADi's virtual machine
 os.environ.setdefault("CLIMBOPT_CODEGEN", "off")

@@ -14,7 +14,7 @@ from climbopt.problem.spec import load_spec
 from climbopt.runs import verify
 from climbopt.runs.problem import Problem
 
-NOMINAL = str(Path(__file__).resolve().parent.parent / "runs" / "nominal.toml")
+NOMINAL = str(Path(__file__).resolve().parents[2] / "runs" / "nominal.toml")
 SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
 
 

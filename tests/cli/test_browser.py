@@ -23,7 +23,7 @@ import pytest
 from climbopt.cli import main
 from climbopt.tracking.ui import free_port, start_server, stop_server
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 NOMINAL = REPO / "runs" / "nominal.toml"
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"

@@ -19,7 +19,7 @@ from climbopt.problem.spec import apply_overrides, load_spec, read_toml, validat
 from climbopt.runs.problem import Problem
 from climbopt.studies.compare import pair_data
 
-NOMINAL = str(Path(__file__).resolve().parent.parent / "runs" / "nominal.toml")
+NOMINAL = str(Path(__file__).resolve().parents[2] / "runs" / "nominal.toml")
 SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
 NAMES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l"}
 SEGMENTWISE = [n for n in registry().names("transcription")

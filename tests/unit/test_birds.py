@@ -1,5 +1,6 @@
 """Bird kinematics (climbopt.birds): synthetic tracks with known answers, the track format's
-validation, the video stabilisation on a synthetic drift, and ``climbopt birds`` end to end."""
+validation and the video stabilisation on a synthetic drift (``climbopt birds`` end to end:
+tests/cli/test_birds_cli.py)."""
 
 from __future__ import annotations
 
@@ -8,33 +9,15 @@ import json
 
 import numpy as np
 import pytest
+from synthetic_birds import drift_frames as _drift_frames
+from synthetic_birds import gait as _gait
+from synthetic_birds import track as _track
 
 from climbopt.birds.dataset import REPORTED, TABLE_I, G, species_info
 from climbopt.birds.forces import body_model, inverse_dynamics
 from climbopt.birds.kinematics import analyse, average_gait, ballistic_limit
 from climbopt.birds.tracks import convert_two_point, load_track, load_tracks, write_track
 from climbopt.errors import SpecError
-
-
-def _track(folder, name, y_m, x_m=None, pitch_deg=None, fps=100.0, length_px=200.0,
-           length_m=(0.2, 0.2), side="left", first_frame=0, foot=None, tail=None, **extra):
-    """Write a track from wall-frame metres (y up, x away from the trunk) and pitch (deg, +
-    head towards the trunk) into image pixels, y down, at the scale mean(length_m)/length_px."""
-    n = len(y_m)
-    x_m = np.zeros(n) if x_m is None else np.asarray(x_m)
-    pitch = np.zeros(n) if pitch_deg is None else np.asarray(pitch_deg)
-    s = 0.5 * (length_m[0] + length_m[1]) / length_px
-    sgn = 1.0 if side == "left" else -1.0
-    x_px = 500.0 + sgn * x_m / s
-    y_px = 700.0 - np.asarray(y_m) / s
-    # head up is -90 deg in y-down image angles; a pitch towards a left trunk turns it further
-    # negative (counterclockwise on the screen), towards a right trunk less negative
-    phi_img = -90.0 - sgn * pitch
-    ones = np.ones(n, dtype=int)
-    sidecar = {"species": "Spotted woodpecker", "fps": fps, "length_px": length_px,
-               "length_m": list(length_m), "trunk_side": side, "synthetic": True, **extra}
-    return write_track(folder / f"{name}.csv", np.arange(n) + first_frame, x_px, y_px, phi_img,
-                       ones if foot is None else foot, ones if tail is None else tail, sidecar)
 
 
 def test_table_i_and_aggregates():
@@ -97,11 +80,6 @@ def test_ballistic_parabola_net_force_and_limit(tmp_path):
     # a slower jump of the same height is under the limit, a faster one over it
     assert not analyse(load_track(_track(tmp_path, "fast", y, fps=fps * 1.1))).under_limit
     assert ballistic_limit(0.14) == pytest.approx(0.0961, abs=1e-4)  # PAPER-NOTES: 96.1 mm
-
-
-def _gait(u):
-    return (-0.15 * np.sin(np.pi * u) ** 2 * (1 - u), u ** 2 * (3 - 2 * u),
-            15.0 * np.sin(np.pi * u) ** 3)
 
 
 def test_shifted_scaled_copies_average_back_to_the_gait(tmp_path):
@@ -179,27 +157,6 @@ def test_gaps_are_filled_and_converter(tmp_path):
     assert j.dy == pytest.approx(35 * 0.13 / 60) and np.degrees(j.phi) == pytest.approx(0.0)
 
 
-def _drift_frames(n=30, size=64, seed=0):
-    import cv2
-
-    rng = np.random.default_rng(seed)
-    big = size + 32
-    base = cv2.GaussianBlur((rng.random((big, big)) * 255).astype(np.uint8), (0, 0), 1.5)
-    base = cv2.normalize(base, None, 0, 255, cv2.NORM_MINMAX)
-    frames, maps = [], []
-    shift = np.array([[1, 0, -16], [0, 1, -16], [0, 0, 1.0]])
-    for i in range(n):  # camera drift: 0.4, -0.25 px and 0.1 deg a frame
-        a = cv2.getRotationMatrix2D((big / 2, big / 2), 0.1 * i, 1.0)
-        a[:, 2] += (0.4 * i, -0.25 * i)
-        f = cv2.cvtColor(cv2.warpAffine(base, a, (big, big), borderMode=cv2.BORDER_REFLECT),
-                         cv2.COLOR_GRAY2BGR)[16:16 + size, 16:16 + size].copy()
-        f[20 + i // 2:30 + i // 2, 44:54] = 255  # the "bird", outside the background region
-        frames.append(f)
-        full = shift @ np.vstack([a, [0, 0, 1]]) @ np.linalg.inv(shift)
-        maps.append(np.linalg.inv(full)[:2])  # frame i -> first frame
-    return frames, maps
-
-
 def test_stabilise_recovers_known_drift(tmp_path):
     import cv2
 
@@ -231,83 +188,3 @@ def test_stabilise_recovers_known_drift(tmp_path):
     fixed = np.abs(out[-1] - out[0])[16:48, 4:36].mean()
     assert fixed < 0.3 * raw
     assert (tmp_path / "stab_transforms.csv").read_text().count("\n") == 31
-
-
-def _fake_run(folder):
-    from climbopt.runs.solution import SCHEMA_VERSION, Solution
-
-    t = np.linspace(0, 0.1375, 31)
-    u = t / t[-1]
-    q = np.zeros((31, 6))
-    q[:, 0] = 0.015 - 0.002 * np.sin(np.pi * u)
-    q[:, 1] = 0.066 * u ** 2 * (3 - 2 * u)
-    q[:, 2] = 0.2 * np.sin(np.pi * u)
-    Solution({"schema_version": np.array(SCHEMA_VERSION), "t": t, "q": q}, {
-        "spec": {"task": {"jump_height": 0.066, "stride_time": 0.1375}},
-        "phases": [{"name": "push", "contacts": ["foot_x"], "duration": 0.05},
-                   {"name": "flight", "contacts": [], "duration": 0.05}]}).save(folder)
-    return folder
-
-
-def test_cli_end_to_end(tmp_path, monkeypatch):
-    from mlflow.tracking import MlflowClient
-
-    from climbopt.cli import main
-
-    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path}/mlflow.db")
-    monkeypatch.chdir(tmp_path)
-    dt = 0.2
-    t = np.arange(41) / 200.0
-    a = _track(tmp_path, "ballistic", G * dt * t - 0.5 * G * t ** 2, fps=200.0)
-    u = np.linspace(0, 1, 31)
-    x, y, ph = _gait(u)
-    b = _track(tmp_path, "gait", 0.05 * y, 0.05 * x, ph, fps=100.0, side="right",
-               foot=np.where((u >= 0.5) & (u < 0.8), 0, 1))
-    import cv2
-
-    video = tmp_path / "v.avi"
-    w = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30, (64, 64))
-    for f in _drift_frames(n=10)[0]:
-        w.write(f)
-    w.release()
-    out = tmp_path / "out"
-    rc = main(["birds", str(a), str(b), "--out", str(out), "--overlay",
-               str(_fake_run(tmp_path / "run")), "--stabilise", str(video),
-               "--roi", "0", "0", "40", "64"])
-    assert rc == 0
-    rows = list(csv.DictReader((out / "jumps.csv").open()))
-    assert [r["track"] for r in rows] == ["ballistic", "gait"]
-    need = ["track", "species", "jump_height_m", "jump_height_min_m", "jump_height_max_m",
-            "jump_time_s", "mean_velocity_m_s", "ballistic_limit_m", "under_ballistic_limit"]
-    assert all(k in rows[0] for k in need)
-    assert float(rows[0]["jump_height_m"]) == pytest.approx(0.5 * G * dt ** 2, rel=1e-5)
-    assert float(rows[0]["ballistic_limit_m"]) == pytest.approx(0.5 * G * dt ** 2, rel=1e-5)
-    assert rows[0]["under_ballistic_limit"] == "1"
-    assert float(rows[1]["mean_velocity_m_s"]) == pytest.approx(0.05 / 0.3, rel=1e-5)
-    for f in ("gait.png", "jump_height_time.png", "net_forces.png", "overlay.png",
-              "gait_average.csv", "summary.json", "stabilised.mp4",
-              "tracks/ballistic_kinematics.csv", "tracks/gait_kinematics.csv"):
-        assert (out / f).is_file(), f
-    k = list(csv.DictReader((out / "tracks/ballistic_kinematics.csv").open()))
-    assert float(k[5]["Fy_net_N"]) == pytest.approx(-0.08 * G, rel=1e-4)
-    c = MlflowClient(tracking_uri=f"sqlite:///{tmp_path}/mlflow.db")
-    runs = c.search_runs([c.get_experiment_by_name("birds").experiment_id])
-    assert len(runs) == 1 and runs[0].data.metrics["jump_height_m.gait"] == pytest.approx(0.05)
-    assert runs[0].data.metrics["all_under_ballistic_limit"] == 1.0
-
-
-def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, monkeypatch, capsys):
-    from climbopt.cli import main
-
-    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path}/mlflow.db")
-    good = _track(tmp_path, "good", np.linspace(0, 0.05, 8))
-    bad = _track(tmp_path, "bad", np.linspace(0, 0.05, 8))
-    bad.with_suffix(".json").write_text(json.dumps({"species": "Brown creeper", "fps": -30,
-                                                    "length_px": 100, "trunk_side": "left"}))
-    out = tmp_path / "out"
-    assert main(["birds", str(good), str(bad), "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert "bad.json:fps" in err
-    assert not out.exists() and not (tmp_path / "mlflow.db").exists()
-    assert main(["birds", str(good), "--out", str(out), "--overlay", str(tmp_path)]) == 2
-    assert not out.exists()
