@@ -1,0 +1,17 @@
+"""climbopt.nlp.status: the statuses every solver maps onto, and the exit codes of a solve."""
+
+from __future__ import annotations
+
+from climbopt.nlp.status import STATUSES, exit_code
+
+
+def test_statuses():
+    assert STATUSES == ("optimal", "infeasible", "max_iterations", "failed", "killed")
+
+
+def test_exit_codes():
+    """0 for optimal, 3 for every other status; never 2 (bad input, before any solve)."""
+    assert exit_code("optimal") == 0
+    for status in STATUSES[1:]:
+        assert exit_code(status) == 3, status
+    assert exit_code("something new") == 3  # anything not optimal is not a success
