@@ -36,7 +36,8 @@ SYMS = {"x": x, "y": y, "z": z, "v": v}
 POINT = {"x": 0.7, "y": 1.3, "z": -0.4, "v": np.array([0.3, -1.1, 0.8])}  # in every domain
 # (name, input names, outputs)
 CASES = [
-    ("polynomial", "xy", [3 * x**3 - 2 * x**2 * y + 0.5 * y - 7, x**5 + y**4, -x]),
+    ("polynomial", "xy", [3 * x**3 - 2 * x**2 * y + 0.5 * y - 7, x**5 + y**4, -x,
+                          (x - 1) * y, 1 - y, (y + 1) / 1.5]),
     ("division", "xy", [x / y, 1 / x, (x + 1) / (y - 3), 2 * x / (x * y + 4)]),
     ("powers", "xy", [x**y, y**x, ca.constpow(x, 2.5), x**-1.5, ca.sqrt(x * y)]),
     ("trig", "xy", [ca.sin(x) * ca.cos(y), ca.tan(x - y), ca.atan(x * y), ca.asin(x / 2),
