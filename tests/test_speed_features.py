@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from climbopt.mechanics import cache
 from climbopt.mechanics import derive as mechanics
 from climbopt.plugin.registry import registry
 
@@ -64,11 +65,11 @@ def test_loaded_model_gives_identical_numbers(tmp_path, monkeypatch):
 def test_cache_off_and_corrupt_file(tmp_path, monkeypatch):
     morph = registry().get("morphology", "tail")()
     _fresh(monkeypatch, "off")
-    assert mechanics.cache_dir() is None
+    assert cache.cache_dir() is None
     assert not mechanics.symbolic_model(morph).from_disk_cache
     _fresh(monkeypatch, tmp_path)
     sm = mechanics.symbolic_model(morph)
-    f = mechanics._cache_file(sm)
+    f = cache.cache_file(sm)
     f.write_text("not a casadi function")
     monkeypatch.setattr(mechanics, "_CACHE", {})
     assert not mechanics.symbolic_model(morph).from_disk_cache  # derived again, rewritten

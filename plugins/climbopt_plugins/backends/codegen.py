@@ -33,7 +33,7 @@ from pathlib import Path
 import casadi as ca
 
 from climbopt.errors import SpecError
-from climbopt.mechanics.derive import cache_dir
+from climbopt.mechanics.cache import cache_dir
 
 from .blocks import Group, derive, resolve
 
