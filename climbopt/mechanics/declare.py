@@ -15,6 +15,10 @@ Frames and conventions (SI, planar, wall at x = 0, robot at x > 0, y up):
 
 Numbers in a declaration may be plain floats or CasADi SX expressions of the parameters, so that
 one derivation serves every parameter value.
+
+The coordinates q are derived from the declaration: ``x, y, phi`` of the base, then one per
+joint, in the order the declaration lists the joints. The start pose may be declared as targets
+(``Pose``) that the core solves for q (:mod:`climbopt.mechanics.pose`).
 """
 
 from __future__ import annotations
@@ -87,6 +91,38 @@ class Contact:
 
 
 @dataclass(frozen=True)
+class Target:
+    """A start-pose target: the world ``x`` or ``y`` of a point (m), or a body's absolute
+    ``angle`` (rad, CCW), equal to ``value`` (a float or an SX expression of the parameters).
+
+    ``Target("x", "foot")`` puts the foot on the wall; ``Target("x", "body", 0.015)`` puts the
+    point ``body`` 15 mm from it; ``Target("angle", "body")`` holds the body upright.
+    """
+
+    kind: Literal["x", "y", "angle"]
+    target: str  # point name for x/y, body name for angle
+    value: Scalar = 0.0
+
+
+@dataclass(frozen=True)
+class Pose:
+    """The documented start pose as targets the core solves for q (climbopt.mechanics.pose).
+
+    ``seed`` gives initial values of coordinates (by name, SI; the others start at 0): the
+    solution found is the one the damped Newton iteration reaches from it, so the seed chooses
+    the branch (knee up or down). ``sign`` asks for a branch explicitly: coordinate name -> +1
+    or -1, the sign the solved coordinate must have (e.g. ``{"alpha_B": -1}``: knee bent down);
+    a seed that reaches the other branch is retried with the coordinate's sign flipped. With
+    fewer targets than coordinates, the solution is the one reached from the seed by
+    minimum-norm steps (deterministic).
+    """
+
+    targets: tuple[Target, ...]
+    seed: dict[str, float] = field(default_factory=dict)
+    sign: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class Declaration:
     """Everything the core needs to derive a morphology's dynamics."""
 
@@ -98,3 +134,4 @@ class Declaration:
     wall_points: tuple[str, ...] = ()
     links: tuple[tuple[str, str], ...] = ()
     ellipses: tuple[tuple[str, Scalar, Scalar], ...] = field(default=())  # (body, a, b) to draw
+    pose: Pose | None = None  # the start pose's targets (None: the plugin's default_pose)

@@ -24,25 +24,37 @@ class NoOptions:
 class Morphology(ABC):
     """A planar climber: declares its bodies, joints, points and contacts (see declare.py).
 
-    ``coordinates`` lists q: the base's ``x, y, phi`` first, then one name per joint in the order
-    the declaration lists the joints.
+    The coordinates q are derived from the declaration (``x, y, phi`` of the base, then one per
+    joint in declaration order; ``climbopt.mechanics.derive``). ``coordinates`` may still be set
+    as a class attribute: the core then checks it against the declaration. The plugin receives
+    its validated ``Options`` (the ``[morphology]`` keys besides name, params and pose).
     """
 
     name: ClassVar[str]
     Options: ClassVar[type] = NoOptions
-    coordinates: ClassVar[tuple[str, ...]]
+    #: Optional: q's names, checked against the declaration (None: derived).
+    coordinates: ClassVar[tuple[str, ...] | None] = None
     params: ClassVar[dict[str, Param]]
     #: Default contact-force bounds (N or N m) keyed by constraint name; the spec may override.
     force_min: ClassVar[dict[str, float]] = {}
     force_max: ClassVar[dict[str, float]] = {}
 
+    def __init__(self, options: Any = None):
+        self.options = options if options is not None else self.Options()
+
     @abstractmethod
     def declare(self, p: Mapping[str, Any]) -> Declaration:
         """Return the declaration, with parameters ``p`` (name -> CasADi SX symbol)."""
 
-    @abstractmethod
     def default_pose(self, params: Mapping[str, float]) -> np.ndarray:
-        """q of the documented start pose (SI, contacts on the wall) for numeric ``params``."""
+        """q of the documented start pose (SI, contacts on the wall) for numeric ``params``.
+
+        By default the core solves the declaration's ``pose`` targets
+        (climbopt.mechanics.pose.solve_pose); override it for an analytic pose.
+        """
+        from climbopt.mechanics.pose import solve_pose
+
+        return solve_pose(self, params)
 
 
 @dataclass(frozen=True)

@@ -41,5 +41,5 @@ def test_offsets_move_the_joints_and_keep_the_pose_on_the_wall():
 
 
 def test_unreachable_wall_is_a_clear_error():
-    with pytest.raises(ValueError, match="cannot reach the wall"):
+    with pytest.raises(ValueError, match="cannot reach the targets"):
         climbopt.morphology("displaced-joints", tail_joint_x=0.05).default_pose()

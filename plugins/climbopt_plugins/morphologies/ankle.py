@@ -7,19 +7,18 @@ is a body hinged at the end of the lower leg (the ankle D) with the tail's mass 
 In stance the foot is pinned: it neither translates nor rotates (eq. 22; contact wrench
 [lam_x, lam_y, lam_alpha] on constraints ``foot_x``, ``foot_y``, ``foot_angle``, group ``foot``).
 
-Default pose: the tail plugin's (body centre at (15, 0) mm, phi = 0, foot on the wall at
-(0, -5) mm, knee bent down), with the foot body level (absolute angle 0):
+Default pose: the tail plugin's targets (body centre at (15, 0) mm, phi = 0, foot on the wall
+at (0, -5) mm, knee bent down) with the foot body level (absolute angle 0), solved by the core:
 q = [0.015, 0, 0, -0.58999, -1.31812, 1.90811] (rad).
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from climbopt import hookimpl
-from climbopt.mechanics.declare import Body, Contact, Declaration, Joint, Param, Point
+from climbopt.mechanics.builders import body
+from climbopt.mechanics.declare import Contact, Declaration, Joint, Param, Pose, Target
 from climbopt.plugin.interfaces import Morphology
-from climbopt_plugins.morphologies.tail import POSE_BODY_X, Tail, body_and_legs, leg_pose
+from climbopt_plugins.morphologies.tail import KNEE_DOWN, START, Tail, body_and_leg
 
 _TAIL = Tail.params
 
@@ -27,7 +26,6 @@ _TAIL = Tail.params
 class Ankle(Morphology):
     __doc__ = __doc__
     name = "ankle"
-    coordinates = ("x", "y", "phi", "alpha_A", "alpha_B", "alpha_D")
     params = {
         **{k: _TAIL[k] for k in ("m_body", "m_leg", "a", "b", "l_leg")},
         "m_foot": Param(_TAIL["m_tail"].value, "kg", "foot mass (the tail's, 0.05 m0)"),
@@ -39,22 +37,18 @@ class Ankle(Morphology):
     }
 
     def declare(self, p):
-        body, joints, points = body_and_legs(p)
-        foot = Body("foot_body", p["m_foot"], p["I_foot"])
-        joints += (Joint("alpha_D", "lower_leg", foot, (0.0, -p["l_leg"]), True, p["r"]),)
-        points |= {"toe": Point("foot_body", (0.0, -0.25 * p["l_leg"]))}
+        base, points, leg = body_and_leg(p)
+        foot, toe = body("foot_body", p["m_foot"], p["I_foot"], {"toe": (0.0, -0.25 * p["l_leg"])})
+        ankle = Joint("alpha_D", "lower_leg", foot, (0.0, -p["l_leg"]), True, p["r"])
         contacts = (Contact("foot_x", "x", "foot"), Contact("foot_y", "y", "foot"),
                     Contact("foot_angle", "angle", "foot_body"))
         return Declaration(
-            base=body, joints=joints, points=points, contacts=contacts,
-            groups={"foot": ("foot_x", "foot_y", "foot_angle")}, wall_points=("foot",),
-            links=(("hip", "knee"), ("knee", "foot"), ("foot", "toe")),
+            base=base, joints=leg.joints + (ankle,), points={**points, **leg.points, **toe},
+            contacts=contacts, groups={"foot": ("foot_x", "foot_y", "foot_angle")},
+            wall_points=("foot",), links=leg.links + (("foot", "toe"),),
             ellipses=(("body", p["a"], p["b"]),),
+            pose=Pose(START + (Target("angle", "foot_body", 0.0),), sign=KNEE_DOWN),
         )
-
-    def default_pose(self, params):
-        aA, aB = leg_pose(params)
-        return np.array([POSE_BODY_X, 0.0, 0.0, aA, aB, -(aA + aB)])
 
 
 @hookimpl

@@ -16,78 +16,44 @@ along the wall). Default tail force bound lam_tail_x >= 1e-6 N (the tail must pu
 Default pose (PAPER-NOTES, "a default pose that solves"): body centre at (15, 0) mm, phi = 0,
 foot on the wall at (0, -5) mm with the knee bent away from the wall and down (at (9.44, -8.31)
 mm), tail tip on the wall at (0, -37.08) mm. In this convention that is
-q = [0.015, 0, 0, -0.58999, -1.31812, -0.38440] (angles in rad); for other lengths the same
-construction (two-link inverse kinematics) is repeated.
+q = [0.015, 0, 0, -0.58999, -1.31812, -0.38440] (angles in rad). The pose is declared as
+targets (``START``: body centre and pitch, foot on the wall at (0, -5) mm, tail tip on the wall,
+knee bent down: alpha_B < 0) that the core solves for q at any parameters
+(climbopt.mechanics.pose); it equals the two-link inverse kinematics
+(climbopt.mechanics.builders.two_link_ik) of earlier versions.
 """
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
 from climbopt import hookimpl
-from climbopt.mechanics.declare import Body, Contact, Declaration, Joint, Param, Point
+from climbopt.mechanics.builders import Chain, chain, elliptic_body, on_wall, placed
+from climbopt.mechanics.declare import Body, Contact, Declaration, Param, Point, Pose, Target
 from climbopt.plugin.interfaces import Morphology
 
 #: The start pose in wall coordinates (m): body centre and foot height.
 POSE_BODY_X = 0.015
 POSE_FOOT_Y = -0.005
+#: The start pose's targets shared by the leg-based plugins: body centre at (POSE_BODY_X, 0),
+#: upright, foot on the wall at (0, POSE_FOOT_Y), knee bent down (alpha_B < 0).
+START: tuple[Target, ...] = (placed("body", POSE_BODY_X, 0.0, "body")
+                             + on_wall("foot", POSE_FOOT_Y))
+KNEE_DOWN = {"alpha_B": -1}
 
 
-def two_link_ik(hip, foot, l1, l2):
-    """Absolute angles (from -y, CCW) of two rods from ``hip`` to ``foot``, knee bent downwards."""
-    hx, hy = hip
-    fx, fy = foot
-    dx, dy = fx - hx, fy - hy
-    d = math.hypot(dx, dy)
-    if not abs(l1 - l2) < d < l1 + l2:
-        raise ValueError(f"foot at {d * 1e3:.2f} mm from the hip is out of the legs' reach")
-    a = (l1**2 - l2**2 + d**2) / (2 * d)
-    hgt = math.sqrt(max(l1**2 - a**2, 0.0))
-    mx, my = hx + a * dx / d, hy + a * dy / d
-    knees = [(mx + hgt * dy / d, my - hgt * dx / d), (mx - hgt * dy / d, my + hgt * dx / d)]
-    kx, ky = min(knees, key=lambda k: k[1])  # the knee below the hip-foot line
-
-    def ang(v):  # angle theta with R(theta) (0, -1) = v/|v|, i.e. (sin t, -cos t)
-        return math.atan2(v[0], -v[1])
-
-    return ang((kx - hx, ky - hy)), ang((fx - kx, fy - ky)), (kx, ky)
-
-
-def rod(name, m, length):
-    """A uniform rod hanging along its frame's -y: inertia m l^2 / 12 about its centre."""
-    return Body(name, m, m * length**2 / 12, (0.0, -length / 2))
-
-
-def body_and_legs(p, hip=(0.0, 0.0)):
-    """The elliptic body (inertia 1/5 m (a^2 + b^2), Table II) and the two-segment leg, hip A at
-    ``hip`` in the body frame, knee B between the segments; shared by the leg-based plugins."""
-    l, r = p["l_leg"], p["r"]
-    body = Body("body", p["m_body"], p["m_body"] * (p["a"] ** 2 + p["b"] ** 2) / 5)
-    joints = (
-        Joint("alpha_A", "body", rod("upper_leg", p["m_leg"], l), hip, True, r),
-        Joint("alpha_B", "upper_leg", rod("lower_leg", p["m_leg"], l), (0.0, -l), True, r),
-    )
-    points = {
-        "body": Point("body"), "hip": Point("body", hip), "head": Point("body", (0.0, p["b"])),
-        "knee": Point("upper_leg", (0.0, -l)), "foot": Point("lower_leg", (0.0, -l)),
-    }
-    return body, joints, points
-
-
-def leg_pose(params) -> tuple[float, float]:
-    """alpha_A, alpha_B of the documented start pose: body centre at (POSE_BODY_X, 0), phi = 0,
-    foot on the wall at (0, POSE_FOOT_Y), knee bent down (two-link inverse kinematics)."""
-    tA, tB, _ = two_link_ik((POSE_BODY_X, 0.0), (0.0, POSE_FOOT_Y), params["l_leg"],
-                            params["l_leg"])
-    return tA, tB - tA
+def body_and_leg(p, hip=(0.0, 0.0)) -> tuple[Body, dict[str, Point], Chain]:
+    """The elliptic body (Table II) with points ``body``, ``hip``, ``head`` and the two-segment
+    leg from the hip A (at ``hip``, body frame) through the knee B to the foot: the core
+    builders (climbopt.mechanics.builders) with the tail climber's parameters."""
+    body, points = elliptic_body("body", p["m_body"], p["a"], p["b"],
+                                 {"body": (0.0, 0.0), "hip": hip, "head": (0.0, p["b"])})
+    leg = chain("body", hip, ("alpha_A", "alpha_B"), p["l_leg"], p["m_leg"], p["r"],
+                bodies=("upper_leg", "lower_leg"), ends=("knee", "foot"), root="hip")
+    return body, points, leg
 
 
 class Tail(Morphology):
     __doc__ = __doc__
     name = "tail"
-    coordinates = ("x", "y", "phi", "alpha_A", "alpha_B", "alpha_C")
     params = {
         "m_body": Param(6.825e-3, "kg", "body mass, 0.75 m0"),
         "m_leg": Param(9.1e-4, "kg", "mass of one leg segment, 0.10 m0"),
@@ -101,29 +67,22 @@ class Tail(Morphology):
     }
     force_min = {"tail_x": 1e-6}
 
-    def declare(self, p):
-        lt, r = p["l_tail"], p["r"]
-        body, joints, points = body_and_legs(p)
-        joints += (Joint("alpha_C", "body", rod("tail", p["m_tail"], lt), (0.0, 0.0), True, r),)
-        points |= {"tail_joint": Point("body"), "tail_tip": Point("tail", (0.0, -lt))}
+    def declare(self, p, hip=(0.0, 0.0), tail_joint=(0.0, 0.0)):
+        """The declaration, with the hip A and the tail joint C at ``hip`` and ``tail_joint``
+        (m, body frame; the body centre here, moved by the displaced-joints example)."""
+        body, points, leg = body_and_leg(p, hip)
+        tail = chain("body", tail_joint, ("alpha_C",), p["l_tail"], p["m_tail"], p["r"],
+                     bodies=("tail",), ends=("tail_tip",), root="tail_joint")
         contacts = (Contact("foot_x", "x", "foot"), Contact("foot_y", "y", "foot"),
                     Contact("tail_x", "x", "tail_tip"))
         return Declaration(
-            base=body, joints=joints, points=points, contacts=contacts,
+            base=body, joints=leg.joints + tail.joints,
+            points={**points, **leg.points, **tail.points}, contacts=contacts,
             groups={"foot": ("foot_x", "foot_y"), "tail": ("tail_x",)},
-            wall_points=("foot", "tail_tip"),
-            links=(("hip", "knee"), ("knee", "foot"), ("tail_joint", "tail_tip")),
+            wall_points=("foot", "tail_tip"), links=leg.links + tail.links,
             ellipses=(("body", p["a"], p["b"]),),
+            pose=Pose(START + on_wall("tail_tip"), sign=KNEE_DOWN),
         )
-
-    def default_pose(self, params):
-        aA, aB = leg_pose(params)
-        lt = params["l_tail"]
-        if lt <= POSE_BODY_X:
-            raise ValueError("the tail is too short to reach the wall from the default pose")
-        tip_y = -math.sqrt(lt**2 - POSE_BODY_X**2)
-        tC = math.atan2(-POSE_BODY_X, -tip_y)
-        return np.array([POSE_BODY_X, 0.0, 0.0, aA, aB, tC])
 
 
 @hookimpl
