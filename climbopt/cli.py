@@ -31,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
     from climbopt import __version__
 
     ap.add_argument("--version", action="version", version=f"climbopt {__version__}")
+    ap.add_argument("--plugins-dir", type=Path, default=None, metavar="DIR",
+                    help="load every *.py file in DIR as a plugin (before the subcommand; "
+                    "the same as CLIMBOPT_PLUGINS_DIR=DIR, which sweep workers inherit)")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="solve one spec, verify, save and track it")
     _spec_args(r)
@@ -103,6 +106,8 @@ def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
+        if args.plugins_dir is not None:
+            _use_plugins_dir(args.plugins_dir)
         if args.command == "plugins":
             return _plugins()
         if args.command == "validate":
@@ -139,6 +144,20 @@ def main(argv=None) -> int:
         return 2
     ap.error(f"unknown command {args.command!r}")
     return 2
+
+
+def _use_plugins_dir(folder: Path) -> None:
+    """Put ``folder`` first in ``CLIMBOPT_PLUGINS_DIR`` (inherited by worker processes) and
+    reload the registry."""
+    import os
+
+    from climbopt.plugin.registry import DIR_VARIABLE, reset_registry
+
+    if not folder.is_dir():
+        raise SpecError("--plugins-dir", f"no folder at {str(folder)!r}")
+    rest = os.environ.get(DIR_VARIABLE, "")
+    os.environ[DIR_VARIABLE] = os.pathsep.join(s for s in (str(folder.resolve()), rest) if s)
+    reset_registry()
 
 
 def _plugins() -> int:
