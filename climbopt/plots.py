@@ -125,11 +125,7 @@ def sweep_plot(plan, rows, path: Path) -> Path:
     if first == "task.jump_height" and "task.stride_time" not in axes:
         spec = plan.points[0].spec
         dt = spec.task.stride_time
-        from climbopt.mechanics.model import Model
-        from climbopt.plugin.registry import registry
-
-        g = Model(registry().get("morphology", spec.morphology.name)(),
-                  spec.morphology.params).params["g"]
+        g = spec.morphology.model().params["g"]
         ax.axvline(g * dt**2 / 2, color="k", ls="--", lw=1,
                    label=f"ballistic limit g dt^2/2 = {g * dt**2 / 2 * 1e3:.1f} mm")
     ax.set_xlabel(first)

@@ -32,9 +32,23 @@ class ExperimentSpec:
 
 @dataclass(frozen=True)
 class MorphologySpec:
+    """[morphology]: the plugin's name, parameter overrides (SI), an optional start pose q and
+    the plugin's options (its ``Options`` dataclass: the table's other keys)."""
+
     name: str = "tail"
     params: dict[str, float] = field(default_factory=dict)
     pose: tuple[float, ...] | None = None
+    options: Any = None
+
+    def plugin(self):
+        """The morphology plugin, constructed with its options."""
+        return _lookup("morphology", self.name, "morphology.name")(self.options)
+
+    def model(self):
+        """The morphology bound to its parameters (climbopt.mechanics.model.Model)."""
+        from climbopt.mechanics.model import Model
+
+        return Model(self.plugin(), self.params)
 
 
 @dataclass(frozen=True)
@@ -90,6 +104,7 @@ class Spec:
         d = opt.as_dict(self)
         for sec in ("objective", "transcription", "backend"):
             d[sec] = {"name": d[sec]["name"], **(d[sec]["options"] or {})}
+        d["morphology"].update(d["morphology"].pop("options") or {})
         ph = d["phases"]
         d["phases"] = {"name": ph["name"], "segments": ph["segments"], **(ph["options"] or {})}
         ig = d.pop("initial_guess")
@@ -174,6 +189,21 @@ def _plugin_section(data: dict, key: str, kind: str, default: str):
     return name, cls, options
 
 
+MORPHOLOGY_KEYS = ("name", "params", "pose")
+
+
+def _morphology_options(cls: type, table: dict) -> Any:
+    """The morphology plugin's options from the [morphology] keys besides name, params, pose."""
+    import dataclasses
+
+    fields = [f.name for f in dataclasses.fields(cls.Options) if f.init]
+    for key in table:
+        if key not in fields:
+            raise SpecError(f"morphology.{key}", "unknown key; allowed here: "
+                            f"{', '.join([*MORPHOLOGY_KEYS, *sorted(fields)])}")
+    return opt.build(cls.Options, table, "morphology")
+
+
 def _lookup(kind: str, name: Any, field: str) -> type:
     from climbopt.plugin.registry import registry
 
@@ -203,11 +233,15 @@ def validate(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
     limits = opt.build(LimitsSpec, lim_t, "limits")
 
     mt = _table(data, "morphology")
-    morph_spec = opt.build(MorphologySpec, mt, "morphology")
+    own = {k: mt.pop(k) for k in MORPHOLOGY_KEYS if k in mt}
+    morph_spec = opt.build(MorphologySpec, own, "morphology")
     mcls = _lookup("morphology", morph_spec.name, "morphology.name")
+    morph_spec = replace(morph_spec, options=_morphology_options(mcls, mt))
     try:
-        model = Model(mcls(), morph_spec.params)
-    except ValueError as exc:
+        model = Model(mcls(morph_spec.options), morph_spec.params)
+        if morph_spec.pose is None:  # the start pose must exist: nothing solved otherwise
+            model.default_pose()
+    except (ValueError, NotImplementedError) as exc:
         if isinstance(exc, SpecError):
             raise
         raise SpecError("morphology", str(exc)) from None
