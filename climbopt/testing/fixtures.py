@@ -17,6 +17,10 @@ import climbopt
 #: The small problem the transcription and backend contracts solve (fast, comfortably feasible).
 SMALL_TASK = {"jump_height": 0.04, "stride_time": 0.14}
 SMALL_SEGMENTS = 4
+#: The small task every morphology solves (climbopt.testing.solve): 3 segments per phase, at
+#: SMALL_TASK's jump height or, when that is not optimal, the lower ones here (m).
+MORPHOLOGY_SEGMENTS = 3
+MORPHOLOGY_JUMP_HEIGHTS = (0.04, 0.02)
 #: The reference plugins solve it in about 40 iterations; a failing plugin fails fast.
 SMALL_MAX_ITER = 300
 #: The reference plugins a contract combines the plugin under test with (when registered).
@@ -79,16 +83,21 @@ def backend_name(request) -> str:
     return request.param
 
 
-def small_spec(**names_by_kind: str):
-    """The small problem's spec with the given plugins (the reference ones elsewhere)."""
+def small_spec(segments: int = SMALL_SEGMENTS, jump_height: float | None = None,
+               **names_by_kind: str):
+    """The small problem's spec with the given plugins (the reference ones elsewhere), mesh
+    (segments per phase) and jump height (m; None: SMALL_TASK's)."""
     from climbopt.problem.spec import validate
 
     chosen = {k: names_by_kind.get(k) or reference(k) for k in REFERENCE}
+    task = dict(SMALL_TASK)
+    if jump_height is not None:
+        task["jump_height"] = jump_height
     data = {
         "experiment": {"name": "conformance"},
         "morphology": {"name": chosen["morphology"]},
-        "task": dict(SMALL_TASK),
-        "phases": {"name": chosen["phases"], "segments": SMALL_SEGMENTS},
+        "task": task,
+        "phases": {"name": chosen["phases"], "segments": segments},
         "objective": {"name": chosen["objective"]},
         "transcription": {"name": chosen["transcription"]},
         "backend": {"name": chosen["backend"]},
@@ -97,20 +106,22 @@ def small_spec(**names_by_kind: str):
 
 
 def solved(transcription: str, backend: str, phases: str | None = None,
-           morphology: str | None = None):
+           morphology: str | None = None, segments: int = SMALL_SEGMENTS,
+           jump_height: float | None = None):
     """(problem, solution, re-simulation) of the small problem, solved once per combination
     (None: the reference plugin)."""
     return _solved(transcription, backend, phases or reference("phases"),
-                   morphology or reference("morphology"))
+                   morphology or reference("morphology"), segments, jump_height)
 
 
 @functools.cache
-def _solved(transcription: str, backend: str, phases: str, morphology: str):
+def _solved(transcription: str, backend: str, phases: str, morphology: str, segments: int,
+            jump_height: float | None):
     from climbopt.runs.problem import Problem
     from climbopt.runs.verify import resimulate
 
-    problem = Problem(small_spec(transcription=transcription, backend=backend, phases=phases,
-                                 morphology=morphology))
+    problem = Problem(small_spec(segments, jump_height, transcription=transcription,
+                                 backend=backend, phases=phases, morphology=morphology))
     sol = problem.solve({"print_level": 0, "max_iter": SMALL_MAX_ITER})
     ver = {}
     if sol.status == "optimal":  # rtol 1e-7 is ample against the 1 mm tolerance, and 5x faster

@@ -1,11 +1,13 @@
-"""Transcription and backend contracts: solve the small problem and re-simulate it.
+"""Transcription, backend and morphology contracts: solve the small problem and re-simulate it.
 
 The small problem (climbopt.testing.fixtures: tail, stance-flight-stance, dy = 0.04 m,
 dt = 0.14 s, 4 segments per phase, cot) is solved with the transcription under test on a
 backend it runs on (the reference ``casadi`` if it can), or with the backend under test and a
 transcription that runs on it (the reference ``collocation`` if it can). The solution must be
 optimal, satisfy every imposed constraint in SI, start and end at rest in the right poses and
-re-simulate (scipy, climbopt.runs.verify) within tolerance.
+re-simulate (scipy, climbopt.runs.verify) within tolerance. Every morphology solves the small
+task too, on the reference plugins, with 3 segments per phase (at dy = 0.04 m, or 0.02 m when
+that is not optimal).
 """
 
 from __future__ import annotations
@@ -17,7 +19,14 @@ from climbopt.nlp.result import BackendResult
 from climbopt.plugin.interfaces import Backend, Transcription
 from climbopt.plugin.registry import registry
 from climbopt.testing._contract import contract
-from climbopt.testing.fixtures import SMALL_TASK, reference, solved
+from climbopt.testing.fixtures import (
+    MORPHOLOGY_JUMP_HEIGHTS,
+    MORPHOLOGY_SEGMENTS,
+    SMALL_SEGMENTS,
+    SMALL_TASK,
+    reference,
+    solved,
+)
 
 #: Tolerances of the small problem (SI): constraints, and re-simulation of the body path.
 TOL_CONSTRAINTS = 1e-6
@@ -26,11 +35,16 @@ TOL_IMPACT = 1e-6
 
 
 def check_small_solution(transcription: str, backend: str, phases: str | None = None,
-                         morphology: str | None = None):
-    """Solve the small problem with these plugins (reference ones for None) and check it."""
-    problem, sol, ver = solved(transcription, backend, phases, morphology)
+                         morphology: str | None = None, segments: int = SMALL_SEGMENTS,
+                         jump_heights: tuple[float | None, ...] = (None,)):
+    """Solve the small problem with these plugins (reference ones for None) and check it; with
+    several jump heights (m), the first that solves to optimal is checked."""
+    for dy in jump_heights:
+        problem, sol, ver = solved(transcription, backend, phases, morphology, segments, dy)
+        if sol.status == "optimal":
+            break
     s = sol.summary
-    assert s["status"] == "optimal", (f"{transcription} x {backend} x {phases}: "
+    assert s["status"] == "optimal", (f"{transcription} x {backend} x {phases} x {morphology}: "
                                       f"{s.get('return_status')}")
     assert s["max_violation"] < TOL_CONSTRAINTS, s["max_violation"]
     q, qd = sol.arrays["q"], sol.arrays["qd"]
@@ -59,6 +73,15 @@ def test_backend_solves_small_problem(backend_name):
         return allowed is None or backend_name in allowed
 
     check_small_solution(reference("transcription", runs_on), backend_name)
+
+
+@contract("climbopt_morphologies")
+def test_morphology_solves_small_task(morphology_name):
+    """The morphology on the reference plugins (stance-flight-stance, cot, collocation, casadi),
+    3 segments per phase, from its default pose: optimal, constraints held, re-simulated."""
+    check_small_solution(reference("transcription"), reference("backend"),
+                         morphology=morphology_name, segments=MORPHOLOGY_SEGMENTS,
+                         jump_heights=MORPHOLOGY_JUMP_HEIGHTS)
 
 
 @contract("climbopt_backends")
