@@ -5,7 +5,8 @@ selection), so a new plugin is tested by the suite it joins:
 
 - morphologies (climbopt.testing.morphology): M symmetric positive definite, energy conserved in
   free flight without damping or torque, the impact map, derivatives against finite
-  differences, the default pose with its contacts on the wall, ...;
+  differences, the default pose with its contacts on the wall, ..., and the small task solved
+  and re-simulated from that pose (climbopt.testing.solve);
 - phase sequences (climbopt.testing.phases): consistent contacts and transitions;
 - objectives (climbopt.testing.objectives): value and gradient on a known trajectory;
 - transcriptions and backends (climbopt.testing.solve): solve a small problem and re-simulate it.
