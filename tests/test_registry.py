@@ -112,9 +112,16 @@ def test_unknown_plugin_name_lists_the_registered_ones():
 
 def test_suite_is_isolated_from_stray_plugins():
     """tests/conftest.py chooses the entry points: every loaded plugin comes from one of them."""
+    import importlib.util
     import os
+    from pathlib import Path
 
-    from conftest import BUILTIN_PLUGINS
+    # this folder's conftest by path: another suite's conftest.py may be first on sys.path
+    spec = importlib.util.spec_from_file_location("_climbopt_tests_conftest",
+                                                  Path(__file__).with_name("conftest.py"))
+    conf = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(conf)
+    BUILTIN_PLUGINS = conf.BUILTIN_PLUGINS
 
     chosen = set(BUILTIN_PLUGINS.split(","))
     assert os.environ["CLIMBOPT_PLUGINS"] == os.environ.get("CLIMBOPT_TEST_PLUGINS",
