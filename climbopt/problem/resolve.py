@@ -57,10 +57,12 @@ def resolve(spec: Spec) -> Resolved:
     if key in _MEMO:
         return _MEMO[key]
     mcls = reg.get("morphology", spec.morphology.name)
-    morph = mcls()
+    morph = mcls(spec.morphology.options)
     try:
         model = Model(morph, spec.morphology.params)
-    except ValueError as exc:
+        if spec.morphology.pose is None:  # the start pose must exist: nothing solved otherwise
+            model.default_pose()
+    except (ValueError, NotImplementedError) as exc:
         if isinstance(exc, SpecError):
             raise
         raise SpecError("morphology", str(exc)) from None
