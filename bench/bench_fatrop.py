@@ -1,8 +1,8 @@
 """fatrop beside IPOPT on the same climbs (docs/fatrop.md).
 
 For each point: IPOPT cold (from the spec's guess), fatrop cold (same guess), fatrop warm-started
-from IPOPT's optimum and IPOPT warm-started from fatrop's end point (primal point moved by name,
-fatrop_stages.transfer; IPOPT with a small first barrier, POLISH); iterations, seconds (median
+from IPOPT's optimum and IPOPT warm-started from fatrop's end point (both solvers return the
+flat NLP's primal point; IPOPT with a small first barrier, POLISH); iterations, seconds (median
 of --repeat), status, CoT against IPOPT cold and against the point each warm start began at.
 
     .venv/bin/python bench/bench_fatrop.py --small            # the test fixture (4 segments)
@@ -187,7 +187,7 @@ def stage_function(compile_: bool = False, reps: int = 50):
     fns = {"stage_jac": ca.Function("stage_jac", [z, pm, Kg], [ca.jacobian(xe, z)]),
            "stage_hess": ca.Function("stage_hess", [z, pm, lam, Kg],
                                      [ca.hessian(ca.dot(lam, xe), z)[0]])}
-    pval = np.concatenate(pr.backend._pval)
+    pval = pr.backend.nlp().pval
     zv = np.concatenate([np.full(n, 0.1), np.zeros(n + na), [0.5]])
     args = {"stage_jac": (zv, pval, np.tile(zv[:2 * n], d)),
             "stage_hess": (zv, pval, np.ones(2 * n), np.tile(zv[:2 * n], d))}
@@ -236,6 +236,7 @@ def _solve(problem, opts, ws=None):
     s = dict(sol.summary)
     ev = sum(float(res.stats.get(k, 0.0)) for k in EVAL_KEYS)
     s["blasfeo"] = res.stats.get("blasfeo", "-")
+    s["stage_variables"] = res.stats.get("stage_variables", "-")
     s["s_per_it_no_eval"] = (res.solve_seconds - ev) / max(res.iterations, 1)
     s["search_dir_per_it"] = search_dir_seconds(text) / max(res.iterations, 1)
     return sol, s
@@ -247,8 +248,6 @@ JIT = ["backend.options.jit=true", "backend.options.compiler=shell",
 
 
 def point(sets, repeat, spec="runs/nominal.toml", blasfeo="bundled", jit=False):
-    from climbopt_plugins.backends import fatrop_stages as fs
-
     from climbopt.problem.resolve import load_spec
     from climbopt.runs.problem import Problem
 
@@ -264,8 +263,7 @@ def point(sets, repeat, spec="runs/nominal.toml", blasfeo="bundled", jit=False):
         rows[label] = (s, statistics.median(secs), sol)
     si = rows["ipopt cold"][2]
     sf = rows["fatrop cold"][2]
-    x_f = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
-    x_i = fs.transfer(pf.backend, sf.arrays["nlp_x"], pi.backend)
+    x_f, x_i = si.arrays["nlp_x"], sf.arrays["nlp_x"]  # both in the flat NLP's order
     for label, prob, ws, opts in (("fatrop warm<-ipopt", pf, {"x": x_f}, {}),
                                   ("ipopt warm<-fatrop", pi, {"x": x_i}, POLISH)):
         secs = []
@@ -275,8 +273,9 @@ def point(sets, repeat, spec="runs/nominal.toml", blasfeo="bundled", jit=False):
         rows[label] = (s, statistics.median(secs), sol)
     ref = rows["ipopt cold"][0]["cot"]
     start = {"fatrop warm<-ipopt": ref, "ipopt warm<-fatrop": rows["fatrop cold"][0]["cot"]}
-    print(f"point {' '.join(sets) or 'nominal'}: {pf.backend._nx} variables (fatrop NLP), "
-          f"{pi.backend._nx} (IPOPT NLP); fatrop's blasfeo: "
+    stage_nx = rows["fatrop cold"][0].get("stage_variables", "?")
+    print(f"point {' '.join(sets) or 'nominal'}: {stage_nx} variables (fatrop NLP), "
+          f"{pi.structure.n_variables} (IPOPT NLP); fatrop's blasfeo: "
           f"{rows['fatrop cold'][0]['blasfeo']}")
     print("| run | status | return | iterations | solve s (median) | s/iteration without "
           "function evaluations | fatrop's search direction per iteration (its timing table) | "

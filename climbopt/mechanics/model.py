@@ -78,7 +78,13 @@ class Model:
 
     # -- the public numeric API -------------------------------------------------------------
     def default_pose(self) -> np.ndarray:
-        return np.asarray(self.morph.default_pose(self.params), dtype=float)
+        """q of the morphology's start pose: its own, or solved from its declared targets."""
+        q = self.morph.default_pose(self.params)
+        if q is None:
+            from climbopt.mechanics.pose import solve_pose
+
+            q = solve_pose(self.morph, self.params)
+        return np.asarray(q, dtype=float)
 
     def _f(self, name, *args):
         return np.asarray(self.sym.functions[name](*args, self._p))

@@ -44,12 +44,8 @@ class Morphology(ABC):
     def declare(self, p: Mapping[str, Any]) -> Declaration:
         """Return the declaration, with parameters ``p`` (name -> CasADi SX symbol)."""
 
-    def default_pose(self, params: Mapping[str, float]) -> np.ndarray:
-        """q of the documented start pose (SI, contacts on the wall) for numeric ``params``.
-
-        By default the core solves the declaration's ``pose`` targets
-        (climbopt.mechanics.pose.solve_pose); override it for an analytic pose.
-        """
-        from climbopt.mechanics.pose import solve_pose
-
-        return solve_pose(self, params)
+    def default_pose(self, params: Mapping[str, float]) -> np.ndarray | None:
+        """q of the documented start pose (SI, contacts on the wall) for numeric ``params``, or
+        None (the default): the core then solves the declaration's ``pose`` targets
+        (:func:`climbopt.mechanics.pose.solve_pose`). Override it for an analytic pose."""
+        return None

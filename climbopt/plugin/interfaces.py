@@ -126,6 +126,13 @@ class Backend(ABC):
     def apply(self, fn: Any, *args: Any) -> Any:
         """Evaluate a CasADi Function on backend expressions (one output: returned bare)."""
 
+    @classmethod
+    def check_transcription(cls, transcription: str, options: Any = None) -> None:
+        """Raise a SpecError (naming the backend's own field) if this backend, with
+        ``options``, cannot solve what ``transcription`` declares; spec validation calls it.
+        Default: every transcription."""
+        return None
+
     def bind_structure(self, structure: StageStructure) -> None:
         """Receive the stage structure of the NLP just declared (called once, after the
         objective). A backend that exploits structure (block derivatives, a stage-wise solver)

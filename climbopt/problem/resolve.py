@@ -87,6 +87,7 @@ def resolve(spec: Spec) -> Resolved:
         pairs = ", ".join(f"{tcls.name} x {b}" for b in allowed)
         raise SpecError("backend.name", f"transcription {tcls.name!r} does not run on backend "
                         f"{bcls.name!r}; supported pairs: {pairs}")
+    bcls.check_transcription(tcls.name, spec.backend.options)
     strategy = spec.initial_guess.strategy
     if strategy not in STRATEGIES:
         raise SpecError("initial_guess.strategy", f"unknown strategy {strategy!r}; known: "

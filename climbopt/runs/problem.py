@@ -15,6 +15,7 @@ from typing import Any
 
 from climbopt.nlp.guess import apply_guess
 from climbopt.nlp.objective_context import ObjectiveContext
+from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import StageStructure
 from climbopt.problem.ocp import build_ocp
 from climbopt.problem.resolve import resolve
@@ -47,7 +48,10 @@ class Problem:
         return self.objective.expression(ObjectiveContext(self.structure, self.backend, stages))
 
     def solve(self, options: dict[str, Any] | None = None, warm_start=None) -> Solution:
-        res = self.backend.solve(options or {}, warm_start=warm_start)
+        return self.extract(self.backend.solve(options or {}, warm_start=warm_start))
+
+    def extract(self, res: BackendResult) -> Solution:
+        """The Solution of a backend result; keeps every constraint block's checked values."""
         sol, self.checked = extract(self.structure, res, self.spec, self.build_seconds)
         return sol
 

@@ -28,11 +28,11 @@ def _objective_at_known_trajectory(objective_name):
     cls = registry().get("objective", objective_name)
     assert issubclass(cls, Objective), f"{cls!r} is not a climbopt.plugin.interfaces.Objective"
     bk = problem.backend
-    expr = cls().expression(ObjectiveContext(problem.disc, bk))
-    x, p = ca.vertcat(*bk._x), ca.vertcat(*bk._p)
+    expr = cls().expression(ObjectiveContext(problem.structure, bk))
+    nlp = bk.nlp()
+    x, p, pval = nlp.x, nlp.p, nlp.pval
     f = ca.Function("f", [x, p], [ca.SX(expr)])
     g = ca.Function("g", [x, p], [ca.gradient(ca.SX(expr), x)])
-    pval = np.concatenate(bk._pval)
     return problem, sol, (lambda z: float(f(z, pval))), (lambda z: np.asarray(g(z, pval)).ravel())
 
 

@@ -30,8 +30,8 @@ SEGMENTWISE = [n for n in registry().names("transcription")
 def _nlp(overrides, transcription="collocation"):
     data = pair_data(apply_overrides(read_toml(NOMINAL), SMALL + overrides), transcription,
                      "casadi")
-    bk = Problem(validate(data, Path(NOMINAL).parent)).backend
-    return bk, ca.vertcat(*bk._x), ca.vertcat(*bk._p), ca.vertcat(*bk._g)
+    pr = Problem(validate(data, Path(NOMINAL).parent))
+    return pr, pr.backend.nlp()
 
 
 def _compare(fns, ref, nx, ng, pval, seed=0):
@@ -52,14 +52,15 @@ def _compare(fns, ref, nx, ng, pval, seed=0):
 def test_block_derivatives_equal_expanded(transcription):
     from climbopt_plugins.backends import blocks
 
-    bk, x, p, g = _nlp([], transcription)
-    gs = blocks.groups(x, p, g, bk._gtags)
+    pr, nlp = _nlp([], transcription)
+    x, p, g, f = nlp.x, nlp.p, nlp.g, nlp.f
+    gs = blocks.groups(x, p, g, blocks.row_blocks(pr.structure))
     assert sum(gr.rows.size for gr in gs) == g.numel()
     assert max(gr.members for gr in gs) >= 2  # the repeated segments were found
-    fns = blocks.assemble(x, p, bk._f, blocks.resolve(gs))
-    s = ca.nlpsol("s", "ipopt", {"x": x, "p": p, "f": bk._f, "g": g}, {"print_time": False})
+    fns = blocks.assemble(x, p, f, blocks.resolve(gs))
+    s = ca.nlpsol("s", "ipopt", {"x": x, "p": p, "f": f, "g": g}, {"print_time": False})
     ref = {k: s.get_function(v) for k, v in NAMES.items()}
-    _compare(fns, ref, x.numel(), g.numel(), np.concatenate(bk._pval))
+    _compare(fns, ref, x.numel(), g.numel(), nlp.pval)
 
 
 def test_block_solve_matches_expanded():
@@ -80,16 +81,16 @@ def test_codegen_wait_then_found(tmp_path, monkeypatch):
 
     monkeypatch.setenv("CLIMBOPT_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CLIMBOPT_CODEGEN", "wait")
-    bk, x, p, g = _nlp([])
-    gs = blocks.groups(x, p, g, bk._gtags)
+    pr, nlp = _nlp([])
+    x, p, g, f = nlp.x, nlp.p, nlp.g, nlp.f
+    gs = blocks.groups(x, p, g, blocks.row_blocks(pr.structure))
     compiled, info = codegen.lower(gs, "wait")
     assert info["blocks_compiled"] == sum(gr.members >= 2 for gr in gs) > 0
     assert len(list((tmp_path / "codegen").glob("*.so"))) == info["blocks_compiled"]
     assert not list((tmp_path / "codegen").glob("*.lock"))
     assert not list((tmp_path / "codegen").glob("*.c"))
-    pval = np.concatenate(bk._pval)
-    vm = blocks.assemble(x, p, bk._f, blocks.resolve(gs))
-    _compare(blocks.assemble(x, p, bk._f, compiled), vm, x.numel(), g.numel(), pval, seed=1)
+    vm = blocks.assemble(x, p, f, blocks.resolve(gs))
+    _compare(blocks.assemble(x, p, f, compiled), vm, x.numel(), g.numel(), nlp.pval, seed=1)
     r_vm = Problem(load_spec(NOMINAL, SMALL + ["backend.codegen=off"])).backend.solve(
         {"print_level": 0})
     monkeypatch.setenv("CLIMBOPT_CODEGEN", "background")  # found: nothing to start

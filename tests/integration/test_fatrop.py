@@ -43,21 +43,47 @@ def small():
 
 
 def test_stage_structure_of_small_fixture(small):
-    _, pf, _ = small
-    _px, _pg, nx, nu, ng = pf.backend.stage_layout.structure()
+    pi, pf, _ = small
+    sn = fs.lower(pf.backend.nlp(), pf.structure)
     segs = 3 * SMALL_SEGMENTS
-    assert len(nx) - 1 == segs + 1  # one stage per segment, one for the impact
-    assert set(nx) == {2 * pf.ocp.model.n + 2}  # (q, qd, h, t) at every stage
-    assert nu[-1] == 0
-    assert sum(nx) + sum(nu) == pf.backend._nx
-    assert sum(ng) + sum(nx) - nx[0] == pf.backend._ng
+    assert len(sn.nx) - 1 == segs + 1  # one stage per segment, one for the impact
+    assert set(sn.nx) == {2 * pf.ocp.model.n + 2}  # (q, qd, h, t) at every stage
+    assert sn.nu[-1] == 0
+    assert sum(sn.nx) + sum(sn.nu) == sn.x.numel()
+    assert sum(sn.ng) + sum(sn.nx) - sn.nx[0] == sn.g.numel()
+    # every variable of the flat NLP is one entry of the stage-wise x; every flat row but the
+    # stride time (rewritten as t_N = dt) is one row of its g
+    flat = pf.backend.nlp()
+    assert sorted(sn.x_of_flat) == sorted(set(sn.x_of_flat)) and (sn.x_of_flat >= 0).all()
+    assert (sn.g_of_flat < 0).sum() == 1 and sn.g_of_flat[sn.stride_flat] < 0
+    assert pf.structure.n_variables == flat.x.numel() == pi.structure.n_variables
+
+
+def test_lowering_holds_the_same_nlp(small):
+    """At any flat point (and its copies, accumulated time), the stage-wise objective and every
+    constraint row equal the flat NLP's."""
+    import casadi as ca
+
+    _, pf, si = small
+    flat, sn = pf.backend.nlp(), fs.lower(pf.backend.nlp(), pf.structure)
+    rng = np.random.default_rng(0)
+    x_opt = si.arrays["nlp_x"]
+    for x in (x_opt, x_opt * (1 + 0.01 * rng.normal(size=x_opt.size))):
+        z = np.asarray(ca.Function("s", [flat.x], [sn.source])(x)).ravel()
+        np.testing.assert_allclose(z[sn.x_of_flat], x, rtol=0, atol=0)
+        f_flat, g_flat = ca.Function("a", [flat.x, flat.p], [flat.f, flat.g])(x, flat.pval)
+        f_st, g_st = ca.Function("b", [sn.x, flat.p], [sn.f, sn.g])(z, flat.pval)
+        assert float(f_st) == pytest.approx(float(f_flat), rel=1e-12)
+        g_flat, g_st = np.asarray(g_flat).ravel(), np.asarray(g_st).ravel()
+        kept = sn.g_of_flat >= 0
+        np.testing.assert_allclose(g_st[sn.g_of_flat[kept]], g_flat[kept], rtol=1e-10,
+                                   atol=1e-12)
 
 
 def test_fatrop_solves_small_fixture_warm_from_ipopt(small):
     pi, pf, si = small
     assert si.summary["status"] == "optimal"
-    x0 = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
-    sf = pf.solve({"max_iter": 300}, warm_start={"x": x0})
+    sf = pf.solve({"max_iter": 300}, warm_start={"x": si.arrays["nlp_x"]})
     assert sf.summary["status"] == "optimal", sf.summary["return_status"]
     assert sf.summary["max_violation"] < 1e-6
     assert sf.summary["cot"] == pytest.approx(si.summary["cot"], rel=1e-6)
@@ -74,7 +100,7 @@ def test_fatrop_solves_small_fixture_cold(small):
     assert sf.summary["max_violation"] < 1e-6
     assert sf.summary["cot"] == pytest.approx(si.summary["cot"], rel=1e-5)
     # and IPOPT, started from fatrop's end point with a small barrier, stays at that optimum
-    x0 = fs.transfer(pf.backend, sf.arrays["nlp_x"], pi.backend)
+    x0 = sf.arrays["nlp_x"]  # fatrop's results are in the flat NLP's order
     sp = pi.solve({"print_level": 0, "mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8},
                   warm_start={"x": x0})
     assert sp.summary["status"] == "optimal"
@@ -89,18 +115,10 @@ def test_cold_and_warm_barrier_defaults():
     assert fo.barrier_start(pf.backend, {"mu_init": 0.5}, warm=False)["mu_init"] == 0.5
 
 
-def test_transfer_round_trip(small):
-    pi, pf, si = small
-    x0 = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
-    back = fs.transfer(pf.backend, x0, pi.backend)
-    np.testing.assert_allclose(back, si.arrays["nlp_x"], rtol=0, atol=1e-14)
-
-
 def test_nominal_warm_from_ipopt_same_cot():
     pi, pf = _pair([])
     si = pi.solve({"print_level": 0})
-    x0 = fs.transfer(pi.backend, si.arrays["nlp_x"], pf.backend)
-    sf = pf.solve({"max_iter": 300}, warm_start={"x": x0})
+    sf = pf.solve({"max_iter": 300}, warm_start={"x": si.arrays["nlp_x"]})
     assert sf.summary["status"] == "optimal", sf.summary["return_status"]
     assert sf.summary["max_violation"] < 1e-6
     assert sf.summary["cot"] == pytest.approx(si.summary["cot"], rel=1e-6)

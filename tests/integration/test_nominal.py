@@ -3,7 +3,7 @@ solved through the Python API (the same climb through ``climbopt run``:
 tests/cli/test_nominal_cli.py).
 
 Constraint tests read the NLP's own values at the points where each constraint is imposed
-(``Problem.last_checks``, SI); the nodes in solution.npz are for users.
+(``Problem.checked``, SI); the nodes in solution.npz are for users.
 """
 
 from __future__ import annotations
@@ -38,13 +38,15 @@ def test_nominal_converges(solved):
 
 def test_every_imposed_constraint_holds_in_si(solved):
     problem, _ = solved
-    kinds = {c.kind for c, *_ in problem.last_checks}
+    kinds = {ch.constraint.kind for ch in problem.checked}
     for kind in ("torque", "power", "force", "wall", "continuity", "impact", "touchdown",
                  "liftoff", "final_pose", "final_rest", "stride_time", "slack"):
         assert kind in kinds, f"no {kind} constraint recorded"
     worst = {}
-    for c, _v, _lb, _ub, viol in problem.last_checks:
-        worst[c.kind] = max(worst.get(c.kind, 0.0), float(np.max(viol)) if viol.size else 0.0)
+    for ch in problem.checked:
+        v = ch.violation
+        worst[ch.constraint.kind] = max(worst.get(ch.constraint.kind, 0.0),
+                                        float(np.max(v)) if v.size else 0.0)
     assert max(worst.values()) < TOL, worst
 
 

@@ -1,7 +1,7 @@
 """Every registered transcription x backend pair solves, holds its constraints and re-simulates.
 
 Small fixture (4 segments per phase, dy = 0.04 m, dt = 0.14 s) for every pair; the nominal
-problem per pair is marked slow. Constraint values are the NLP's own (Problem.last_checks, SI).
+problem per pair is marked slow. Constraint values are the NLP's own (Problem.checked, SI).
 """
 
 from __future__ import annotations
@@ -36,7 +36,8 @@ def _solve(t, b, overrides):
 def _check(problem, sol, resim_m):
     s = sol.summary
     assert s["status"] == "optimal", (s["return_status"], s["message"])
-    worst = max(float(np.max(v)) if v.size else 0.0 for *_, v in problem.last_checks)
+    worst = max(float(np.max(ch.violation)) if ch.violation.size else 0.0
+                for ch in problem.checked)
     assert worst < TOL, worst
     ver = resimulate(problem.model, sol, problem.ocp.phases)
     assert ver["resim_error_m"] < resim_m, ver["resim_error_m"]

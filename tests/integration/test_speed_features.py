@@ -152,8 +152,8 @@ def test_linear_guess_is_deterministic():
     assert "linear" in STRATEGIES
     spec = load_spec(NOMINAL, ["phases.segments=3",
                                            "initial_guess.strategy=linear"])
-    x0a = np.concatenate(Problem(spec).backend._x0)
-    x0b = np.concatenate(Problem(spec).backend._x0)
+    x0a = Problem(spec).backend.nlp().x0
+    x0b = Problem(spec).backend.nlp().x0
     np.testing.assert_array_equal(x0a, x0b)
 
 

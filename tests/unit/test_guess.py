@@ -2,8 +2,8 @@
 pose at the start and end of the stride, the smooth step's zero end velocities, linear's constant
 velocity, hold's phase-wise holds, velocities consistent with the path, equal steps.
 
-Everything goes through ``_guess`` below (apply_guess on a small stand-in for the discretisation
-and the backend): when the guess module's entry point changes, adapt that one function."""
+Everything goes through ``_guess`` below (apply_guess on a small stage structure
+and a stand-in backend): when the guess module's entry point changes, adapt that one function."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from climbopt.nlp.guess import STRATEGIES, apply_guess
+from climbopt.nlp.stages import PhaseBlock, StageStructure
 
 Q0 = np.array([0.015, 0.0, 0.0, -0.4, 1.1, 0.9])  # start pose (x, y, phi, joints)
 DY = 0.066
@@ -32,20 +33,23 @@ def _guess(strategy, phases, q0=Q0, q1=Q1, dt=DT):
                                   for n, c, s in phases],
                           q_start=np.array(q0), q_end=np.array(q1), dt=dt,
                           qi=lambda q: np.asarray(q, float), qdi=lambda qd: np.asarray(qd, float))
+    st = StageStructure(ocp)
     roles = []
     for iph, (_, _, segs) in enumerate(phases):
         fracs = sorted({k / segs for k in range(segs + 1)}
                        | {(k + c) / segs for k in range(segs) for c in INTERIOR})
         roles += [("q", iph, f) for f in fracs] + [("qd", iph, f) for f in fracs]
         roles += [(kind, iph, k / segs) for k in range(segs) for kind in ("h", "tau")]
-    disc = SimpleNamespace(ocp=ocp, roles=[(i, r) for i, r in enumerate(roles)])
+        st.phases.append(PhaseBlock(iph, ocp.phases[iph], None, tau=[None] * segs))
+    for i, (kind, iph, frac) in enumerate(roles):
+        st.add_variable(f"v{i}", i, 1, kind, iph, frac, None)
     values = {}
 
     class Backend:
         def set_initial(self, var, value):
             values[roles[var]] = np.array(value, float)
 
-    apply_guess(strategy, disc, Backend())
+    apply_guess(strategy, st, Backend())
     return values
 
 

@@ -176,25 +176,7 @@ def test_core_never_imports_the_builtin_plugins(graph):
     assert not bad, f"climbopt/ imports the built-in plugins by name: {bad}"
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="known cycle climbopt.problem.ocp -> climbopt.problem.spec -> "
-                          "climbopt.nlp.guess -> climbopt.nlp.assembly -> climbopt.problem.ocp, "
-                          "being removed; this test passes (and the xfail then fails) once "
-                          "it is gone: drop the mark then")
 def test_import_graph_has_no_cycle(graph):
     g, _ = graph
-    cycle = find_cycle(g)
-    assert cycle is None, "import cycle: " + " -> ".join(cycle)
-
-
-# the known cycle's one function-level edge; without it the graph must be acyclic, so that no
-# second cycle appears while the known one is being removed
-KNOWN_EDGE = ("climbopt.problem.spec", "climbopt.nlp.guess")
-
-
-def test_no_cycle_besides_the_known_one(graph):
-    g, _ = graph
-    g = {m: set(ts) for m, ts in g.items()}
-    g[KNOWN_EDGE[0]].discard(KNOWN_EDGE[1])
     cycle = find_cycle(g)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)

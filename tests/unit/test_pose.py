@@ -13,6 +13,7 @@ import climbopt
 from climbopt.mechanics.builders import chain, elliptic_body, on_wall, placed, rod, two_link_ik
 from climbopt.mechanics.declare import Contact, Declaration, Param, Pose
 from climbopt.mechanics.derive import SymbolicModel
+from climbopt.mechanics.pose import solve_pose
 from climbopt.plugin.interfaces import Morphology
 
 BODY_X, FOOT_Y = 0.015, -0.005
@@ -100,7 +101,7 @@ class _ArmUp(_Arm):
 def _pose(cls, **params):
     m = cls()
     vals = {k: v.value for k, v in cls.params.items()} | params
-    return SymbolicModel(m), m.default_pose(vals)
+    return SymbolicModel(m), solve_pose(m, vals)
 
 
 def test_sign_hint_chooses_the_branch_and_coordinates_are_derived():
@@ -145,7 +146,7 @@ def test_no_declared_pose_names_the_plugin():
             return replace(super().declare(p), pose=None)
 
     with pytest.raises(NotImplementedError, match="'test-nopose'.*declares no start pose"):
-        NoPose().default_pose({k: v.value for k, v in NoPose.params.items()})
+        solve_pose(NoPose(), {k: v.value for k, v in NoPose.params.items()})
 
 
 def test_builders_are_symbolic_in_the_parameters():

@@ -117,8 +117,8 @@ def test_suite_is_isolated_from_stray_plugins():
     from pathlib import Path
 
     # this folder's conftest by path: another suite's conftest.py may be first on sys.path
-    spec = importlib.util.spec_from_file_location("_climbopt_tests_conftest",
-                                                  Path(__file__).with_name("conftest.py"))
+    top = Path(__file__).resolve().parents[1] / "conftest.py"
+    spec = importlib.util.spec_from_file_location("_climbopt_tests_conftest", top)
     conf = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(conf)
     BUILTIN_PLUGINS = conf.BUILTIN_PLUGINS

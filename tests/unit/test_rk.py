@@ -245,8 +245,10 @@ class _Context:
             liftoff_residual=lambda contacts: liftoff)), contact_units=lambda *a: [])
         self.phase = SimpleNamespace(contacts=())
         self.tau, self.p, self.dyn_units = 0.0, 0.0, ["m", "m/s"]
-        self.bk = SimpleNamespace(apply=lambda fn, *args: fn(*args))
         self.vars, self.residuals = [], []
+
+    def apply(self, fn, *args):
+        return fn(*args)
 
     def var(self, name, size, role):
         v = ca.SX.sym(name.replace("/", "_"), size)

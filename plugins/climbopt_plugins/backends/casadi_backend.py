@@ -96,6 +96,18 @@ class CasadiBackend(Backend):
     name = "casadi"
     Options = CasadiOptions
 
+    #: transcriptions fatrop has been run with here (docs/fatrop.md): multiple shooting's
+    #: stage-wise NLP did not finish on the small fixture in 7 minutes
+    FATROP_TRANSCRIPTIONS = ("collocation",)
+
+    @classmethod
+    def check_transcription(cls, transcription, options=None):
+        if options is not None and options.solver == "fatrop" \
+                and transcription not in cls.FATROP_TRANSCRIPTIONS:
+            raise SpecError("backend.solver", f"solver 'fatrop' runs with transcription "
+                            f"{', '.join(map(repr, cls.FATROP_TRANSCRIPTIONS))} only "
+                            f"(docs/fatrop.md); got {transcription!r}")
+
     def __init__(self, options=None):
         super().__init__(options)
         self._x, self._lbx, self._ubx, self._x0 = [], [], [], []

@@ -180,15 +180,14 @@ def lower(flat, st: StageStructure) -> StageNLP:
             break
         s = S[i]
         # controls: the stage's own blocks, a projected end node, the next phase's step
-        k = 0
-        for v in s.variables:
-            k += put_flat(v.handle)
+        controls = list(s.variables)
         if s.continuity != "explicit" and s.kind == "segment":
-            k += put_flat(s.end.q) + put_flat(s.end.qd)
+            controls += [flat_var[id(s.end.q)], flat_var[id(s.end.qd)]]
         changes = hp[i + 1] != hp[i]
         if changes:
-            k += put_flat(h_of[hp[i + 1]])
-        nu.append(k)
+            controls.append(st.phases[hp[i + 1]].h)
+        # in the flat NLP's declaration order
+        nu.append(sum(put_flat(v.handle) for v in sorted(controls, key=lambda v: v.offset)))
         # the gap: x_{i+1} - F(x_i, u_i)
         qn, qdn, hn, tn = X[i + 1]
         if s.continuity == "explicit":
