@@ -79,7 +79,7 @@ def _solve(spec, fresh_derivatives: bool = True):
     from climbopt.runs.problem import Problem
 
     if fresh_derivatives:
-        casadi_backend._DERIVATIVES.clear()
+        casadi_backend.clear_derivative_cache()
         blocks.TEMPLATES.clear()
     pr = Problem(spec)
     r = pr.backend.solve({"print_level": 0})

@@ -20,7 +20,7 @@ from typing import Any
 from climbopt.errors import SpecError
 from climbopt.runs.solution import _jsonable
 from climbopt.studies.executor import RenewingPool, is_worker_death
-from climbopt.studies.sweep_plan import Point, SweepPlan
+from climbopt.studies.sweep_plan import SweepPlan, SweepPoint
 
 COLUMNS = ("index", "chain", "warm_from", "status", "success", "cot", "objective", "iterations",
            "solve_seconds", "build_seconds", "max_violation", "resim_error_m",
@@ -76,7 +76,7 @@ class _Progress:
     def __init__(self, n: int, stream=sys.stderr):
         self.n, self.k, self.t0, self.stream = n, 0, time.perf_counter(), stream
 
-    def update(self, p: Point, s: dict[str, Any]) -> None:
+    def update(self, p: SweepPoint, s: dict[str, Any]) -> None:
         self.k += 1
         width = 24
         done = int(width * self.k / self.n)
@@ -129,14 +129,14 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
     deaths: dict[int, int] = {}
     resumed: set[int] = set()
     by_index = {p.index: p for p in plan.points}
-    children: dict[int, list[Point]] = {}
+    children: dict[int, list[SweepPoint]] = {}
     for p in plan.points:
         if p.warm_from is not None:
             children.setdefault(p.warm_from, []).append(p)
     progress = _Progress(len(plan.points))
-    running: dict[Any, Point] = {}
+    running: dict[Any, SweepPoint] = {}
 
-    def warm_source(p: Point) -> str | None:
+    def warm_source(p: SweepPoint) -> str | None:
         i = p.warm_from
         while i is not None:
             if summaries.get(i, {}).get("status") == "optimal":
@@ -145,10 +145,10 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
         return None
 
     generation: dict[Any, int] = {}
-    suspects: list[Point] = []  # in flight when a worker died: re-run one at a time, alone
+    suspects: list[SweepPoint] = []  # in flight when a worker died: re-run one at a time, alone
     quarantine: dict[str, Any] = {"pool": None, "busy": False}
 
-    def submit(p: Point) -> None:
+    def submit(p: SweepPoint) -> None:
         if p.spec.hash() in done_before:  # resumed: finished in an earlier sweep
             finish(p, done_before[p.spec.hash()][1], log=False)
             resumed.add(p.index)
@@ -173,7 +173,7 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
         generation[fut] = -1
         quarantine["busy"] = True
 
-    def finish(p: Point, summary: dict[str, Any], log: bool = True) -> None:
+    def finish(p: SweepPoint, summary: dict[str, Any], log: bool = True) -> None:
         summaries[p.index] = summary
         progress.update(p, summary)
         if log:
@@ -265,7 +265,7 @@ def _recorded(folder: Path, status: str, message: str) -> dict[str, Any]:
     return s
 
 
-def _result(fut, p: Point, folder: Path, deaths: int = 0) -> dict[str, Any]:
+def _result(fut, p: SweepPoint, folder: Path, deaths: int = 0) -> dict[str, Any]:
     try:
         return fut.result()
     except BaseException as exc:  # noqa: BLE001 - a point's failure is a result
@@ -274,7 +274,7 @@ def _result(fut, p: Point, folder: Path, deaths: int = 0) -> dict[str, Any]:
         return _recorded(folder, status, f"{why}{type(exc).__name__}: {exc}")
 
 
-def _log_child(parent, p: Point, s: dict[str, Any], folder: Path) -> None:
+def _log_child(parent, p: SweepPoint, s: dict[str, Any], folder: Path) -> None:
     if parent is None:
         return
     from climbopt.runs.runner import log_summary
@@ -289,7 +289,7 @@ def _log_child(parent, p: Point, s: dict[str, Any], folder: Path) -> None:
     log_summary(child, s, folder, s.get("status", "failed"))
 
 
-def _row(p: Point, s: dict[str, Any], folder: Path, resumed: bool = False,
+def _row(p: SweepPoint, s: dict[str, Any], folder: Path, resumed: bool = False,
          deaths: int = 0) -> dict[str, Any]:
     row: dict[str, Any] = {"index": p.index, "chain": p.chain,
                            "warm_from": "" if p.warm_from is None else p.warm_from,

@@ -30,7 +30,7 @@ RESERVED = ("mode", "continuation", "chains", "metric")
 
 
 @dataclass(frozen=True)
-class Point:
+class SweepPoint:
     """One point of a sweep: its index, the values it sets, the validated spec."""
 
     index: int
@@ -46,7 +46,7 @@ class SweepPlan:
     mode: str
     continuation: bool
     metric: str
-    points: list[Point] = field(default_factory=list)
+    points: list[SweepPoint] = field(default_factory=list)
 
 
 def _range(field_: str, r: dict[str, Any]) -> list[float]:
@@ -142,7 +142,7 @@ def plan(data: dict[str, Any], overrides=(), workers: int = 1) -> SweepPlan:
         except SpecError as exc:
             raise SpecError(f"sweep point {i} ({', '.join(items)}): {exc.field}",
                             exc.message) from None
-        points.append(Point(i, values, spec))
+        points.append(SweepPoint(i, values, spec))
     return SweepPlan(axes, mode, cont, metric, _chain(points, names, mode, cont, chains))
 
 
@@ -154,17 +154,17 @@ def _literal(v: Any) -> str:
     return repr(v)
 
 
-def _chain(points: list[Point], names: list[str], mode: str, cont: bool,
-           chains: int) -> list[Point]:
+def _chain(points: list[SweepPoint], names: list[str], mode: str, cont: bool,
+           chains: int) -> list[SweepPoint]:
     """Assign chains and predecessors (see the module docstring)."""
     if not cont:
-        return [Point(p.index, p.values, p.spec, p.index, None) for p in points]
+        return [SweepPoint(p.index, p.values, p.spec, p.index, None) for p in points]
     first = names[0]
-    groups: dict[tuple, list[Point]] = {}
+    groups: dict[tuple, list[SweepPoint]] = {}
     for p in points:
         rest = tuple(repr(p.values[k]) for k in names[1:]) if mode == "product" else ()
         groups.setdefault(rest, []).append(p)
-    out: dict[int, Point] = {}
+    out: dict[int, SweepPoint] = {}
     chain_id = 0
     for members in groups.values():
         members = sorted(members, key=lambda p: _sort_key(p.values[first]))
@@ -184,8 +184,8 @@ def _chain(points: list[Point], names: list[str], mode: str, cont: bool,
     return [out[p.index] for p in points]
 
 
-def _with(p: Point, chain: int, warm_from: int | None) -> Point:
-    return Point(p.index, p.values, p.spec, chain, warm_from)
+def _with(p: SweepPoint, chain: int, warm_from: int | None) -> SweepPoint:
+    return SweepPoint(p.index, p.values, p.spec, chain, warm_from)
 
 
 def _sort_key(v: Any):

@@ -92,15 +92,15 @@ def test_backend_verbs_on_a_tiny_nlp(backend_name):
     (x0, x1) = (0, 1) for a = 1, multiplier 2 on the constraint."""
     cls = registry().get("backend", backend_name)
     assert issubclass(cls, Backend)
-    bk = cls()
-    a = bk.parameter("a", 1.0)
-    x = bk.variable("x", 2, lb=np.array([-np.inf, 0.0]), ub=np.inf, init=0.5, tag="x")
-    bk.set_initial(x, np.array([0.2, 0.3]))
+    backend = cls()
+    a = backend.parameter("a", 1.0)
+    x = backend.variable("x", 2, lb=np.array([-np.inf, 0.0]), ub=np.inf, init=0.5, tag="x")
+    backend.set_initial(x, np.array([0.2, 0.3]))
     z, c = ca.SX.sym("z", 2), ca.SX.sym("c")
     dist = ca.Function("dist", [z, c], [(z[0] - c) ** 2 + (z[1] - 2) ** 2])
-    bk.constraint(x[0] + x[1], -np.inf, 1.0, tag="tiny/sum")
-    bk.minimize(bk.apply(dist, x, a)[0])
-    res = bk.solve({"print_level": 0})
+    backend.constraint(x[0] + x[1], -np.inf, 1.0, tag="tiny/sum")
+    backend.minimize(backend.apply(dist, x, a)[0])
+    res = backend.solve({"print_level": 0})
     assert isinstance(res, BackendResult)
     assert res.status == "optimal", res.return_status
     assert res.n_variables == 2 and res.n_constraints == 1

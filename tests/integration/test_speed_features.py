@@ -85,7 +85,7 @@ def test_derivative_cache_same_result():
 
     spec = load_spec(NOMINAL, ["phases.segments=3", "task.jump_height=0.04",
                                "task.stride_time=0.14", "backend.derivatives=expanded"])
-    casadi_backend._DERIVATIVES.clear()
+    casadi_backend.clear_derivative_cache()
     a = Problem(spec).backend.solve({"print_level": 0})
     b = Problem(spec).backend.solve({"print_level": 0})
     assert not a.stats["derivatives_cached"] and b.stats["derivatives_cached"]

@@ -81,6 +81,11 @@ class FlatNLP:
 
 
 _DERIVATIVES: dict[str, dict[str, Any]] = {}  # NLP structure hash -> derivative functions
+
+
+def clear_derivative_cache() -> None:
+    """Forget the expanded derivative functions kept in this process (benchmarks, tests)."""
+    _DERIVATIVES.clear()
 _DERIVATIVE_NAMES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l"}
 
 
