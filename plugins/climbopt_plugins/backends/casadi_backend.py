@@ -220,11 +220,10 @@ class CasadiBackend(Backend):
         elif self.options.derivatives == "blocks":
             from climbopt_plugins.backends import blocks, codegen
 
-            if self.structure is None:
-                raise RuntimeError("derivatives = 'blocks' needs the NLP's stage structure "
-                                   "(bind_structure); use derivatives = 'expanded'")
-            gs, cinfo = codegen.lower(blocks.groups(x, p, g, blocks.row_blocks(self.structure)),
-                                      self.options.codegen)
+            # without a stage structure (an NLP declared through the verbs alone): one block
+            cut = (blocks.row_blocks(self.structure) if self.structure is not None
+                   else [np.arange(g.numel())])
+            gs, cinfo = codegen.lower(blocks.groups(x, p, g, cut), self.options.codegen)
             fns = blocks.assemble(x, p, flat.f, gs)
             info.update(cinfo, block_groups=len(gs))
             solver = ca.nlpsol("climbopt", "ipopt", fns["nlp"],
