@@ -135,7 +135,9 @@ def solve_pose(morph, params: Mapping[str, float]) -> np.ndarray:
         err = float(np.abs(r).max(initial=0.0))
         wrong = [c for c, s in pose.sign.items() if not s * q[sm.coordinates.index(c)] > 0]
         if err <= TOL and not wrong:
-            return q
+            # round-off below 1e-15 (m or rad) is set to zero: a coordinate pinned at 0 (the
+            # body's height and pitch in the built-in poses) is exactly 0, as when written by hand
+            return np.where(np.abs(q) < 1e-15, 0.0, q)
         why = (f"the solution has the wrong sign of {', '.join(wrong)}" if err <= TOL else
                f"{_worst(pose, r)}")
         if best is None or err < best[0]:
