@@ -16,6 +16,7 @@ units.
 from __future__ import annotations
 
 from abc import abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -56,6 +57,7 @@ class SegmentContext:
         self.backend, self.ocp = asm.backend, asm.ocp
         self.iph, self.phase, self.k = stage.phase, phase, stage.seg
         self.q0, self.qd0, self.tau, self.h, self.p = q0, qd0, tau, h, asm.p
+        self.resolution = stage.resolution  # what this piece holds (transcription's keys)
         self.n = self.ocp.model.n
         self.nc = len(phase.contacts)
         self.dyn = self.ocp.model.sym.dynamics_residual(phase.contacts)
@@ -86,18 +88,25 @@ class SegmentTranscription(Transcription):
         ``ctx.var`` / ``ctx.impose`` and return its end state and interior points."""
 
     def resolution(self) -> dict[str, Any]:
-        """What one constant-torque piece holds (recorded per stage), e.g. a degree."""
+        """What one constant-torque piece holds by default (the state resolution, recorded per
+        stage, e.g. ``intervals``); ``segment`` reads the stage's own from ``ctx.resolution``."""
         return {}
 
-    def transcribe(self, ocp: OCP, backend: Backend) -> StageStructure:
-        return Assembly(self, ocp, backend).run()
+    def transcribe(self, ocp: OCP, backend: Backend,
+                   refine: Mapping[tuple[int, int], Mapping[str, Any]] | None = None
+                   ) -> StageStructure:
+        """The NLP on ``backend``; ``refine`` overrides the resolution of single segments,
+        keyed by (phase index, segment index)."""
+        return Assembly(self, ocp, backend, refine).run()
 
 
 class Assembly:
     """One assembly of the multiphase NLP on one backend, recorded in ``self.st``."""
 
-    def __init__(self, transcription: SegmentTranscription, ocp: OCP, backend: Backend):
+    def __init__(self, transcription: SegmentTranscription, ocp: OCP, backend: Backend,
+                 refine: Mapping[tuple[int, int], Mapping[str, Any]] | None = None):
         self.transcription, self.ocp, self.backend = transcription, ocp, backend
+        self.refine = dict(refine or {})
         self.st = StageStructure(ocp)
         self.p = None
 
@@ -152,7 +161,8 @@ class Assembly:
             # a node's wall clearance belongs to the segment it starts: create them all first
             stages = [self.new_stage("segment", iph, k, block.nodes[0], h=h,
                                      continuity="projected" if ph.contacts else "explicit",
-                                     resolution=dict(resolution)) for k in range(M)]
+                                     resolution={**resolution, **self.refine.get((iph, k), {})})
+                      for k in range(M)]
             for k, stage in enumerate(stages):
                 stage.start = block.nodes[k]
                 tau = self.torque(stage, ph)

@@ -90,9 +90,12 @@ class Transcription(ABC):
         return cls.backends
 
     @abstractmethod
-    def transcribe(self, ocp: OCP, backend: Backend) -> StageStructure:
+    def transcribe(self, ocp: OCP, backend: Backend,
+                   refine: Mapping[tuple[int, int], Mapping[str, Any]] | None = None
+                   ) -> StageStructure:
         """Declare the NLP's variables and constraints on ``backend`` through its verbs and
-        return the record of what was declared (climbopt.nlp.stages)."""
+        return the record of what was declared (climbopt.nlp.stages). ``refine`` overrides the
+        state resolution of single segments, keyed by (phase index, segment index)."""
 
 
 class Backend(ABC):

@@ -10,7 +10,7 @@ the NLP-side figures of the summary (:mod:`climbopt.runs.extract`; re-simulation
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from climbopt.nlp.guess import apply_guess
@@ -27,14 +27,19 @@ from climbopt.runs.solution import Solution
 class Problem:
     """One spec's NLP on a fresh backend instance."""
 
-    def __init__(self, spec: Spec):
+    def __init__(self, spec: Spec,
+                 refine: Mapping[tuple[int, int], Mapping[str, Any]] | None = None):
+        """Build ``spec``'s NLP; ``refine`` overrides the state resolution of single segments,
+        keyed by (phase index, segment index), e.g. ``{(0, 3): {"intervals": 2}}``."""
         t0 = time.perf_counter()
         self.resolved = r = resolve(spec)
         self.spec, self.model = spec, r.model
         self.ocp = build_ocp(spec, self.model, r.phase_defs)
         self.transcription, self.objective = r.transcription, r.objective
         self.backend = r.backend_cls(spec.backend.options)
-        self.structure: StageStructure = self.transcription.transcribe(self.ocp, self.backend)
+        self.refine = {k: dict(v) for k, v in (refine or {}).items()}
+        self.structure: StageStructure = self.transcription.transcribe(self.ocp, self.backend,
+                                                                       self.refine)
         self.backend.minimize(self.objective.expression(
             ObjectiveContext(self.structure, self.backend)))
         if self.objective.separable:
@@ -53,7 +58,18 @@ class Problem:
     def extract(self, res: BackendResult) -> Solution:
         """The Solution of a backend result; keeps every constraint block's checked values."""
         sol, self.checked = extract(self.structure, res, self.spec, self.build_seconds)
+        sol.summary["resolution"] = self.resolution()
         return sol
+
+    def resolution(self) -> dict[str, Any]:
+        """The two resolutions, named apart: the control parametrisation (constant-torque
+        pieces per phase, ``phases.segments``) and the state resolution inside each piece (the
+        transcription's default, and every segment refined away from it)."""
+        default = self.transcription.resolution()
+        refined = {f"{self.ocp.phases[s.phase].name}/{s.seg}": s.resolution
+                   for s in self.structure.segments() if s.resolution != default}
+        return {"torque_pieces": [ph.segments for ph in self.ocp.phases], "state": default,
+                "refined": refined}
 
     def active_report(self, tol: float = 1e-6) -> dict[str, Any]:
         """Which torque, power, force and wall limits are hit, per phase (from the last solve)."""

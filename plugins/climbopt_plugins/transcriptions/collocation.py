@@ -30,6 +30,8 @@ from climbopt.options import num
 class CollocationOptions:
     degree: int = num(3, "1", "polynomial degree d", min=1, max=9)
     points: Literal["legendre", "radau"] = "legendre"
+    intervals: int = num(1, "1", "collocation intervals per constant-torque piece (the state "
+                         "resolution; phases.segments sets the torque pieces)", min=1, max=64)
 
 
 class Collocation(SegmentTranscription):
@@ -47,27 +49,50 @@ class Collocation(SegmentTranscription):
         self.B = np.asarray(B).ravel()
 
     def resolution(self):
-        return {"degree": self.options.degree, "points": self.options.points}
+        o = self.options
+        return {"intervals": o.intervals, "degree": o.degree, "points": o.points}
 
     def segment(self, ctx: SegmentContext) -> SegmentOut:
+        """One constant-torque piece as ``intervals`` collocation intervals of h / intervals
+        each (eq. B.1-B.9 per interval), joined by continuity of q and qd; the piece's end is
+        the last interval's (eq. B.9)."""
+        m = int(ctx.resolution.get("intervals", self.options.intervals))
+        y, points = (ctx.q0, ctx.qd0), []
+        for i in range(m):
+            label = "" if m == 1 else f"i{i}/"
+            if i > 0:  # the interval's start state, an NLP variable
+                q = ctx.var(f"{label}q", ctx.n, ("q", i / m))
+                qd = ctx.var(f"{label}qd", ctx.n, ("qd", i / m))
+                ctx.impose(q - y[0], ctx.n, "continuity", ctx.ocp.coord_units, sub=f"/i{i}/q")
+                ctx.impose(qd - y[1], ctx.n, "continuity", ctx.ocp.rate_units, sub=f"/i{i}/qd")
+                y = (q, qd)
+            y, pts = self._interval(ctx, y, label, i / m, 1.0 / m)
+            points += pts
+        return SegmentOut(y[0], y[1], points)
+
+    def _interval(self, ctx: SegmentContext, y0, label: str, frac0: float, dfrac: float):
+        """One collocation interval of length dfrac h from y0: its end state and points."""
         d, n, nc = self.options.degree, ctx.n, ctx.nc
-        Q, QD, LAM = [ctx.q0], [ctx.qd0], [None]
+        h = ctx.h if dfrac == 1.0 else ctx.h * dfrac
+        Q, QD, LAM = [y0[0]], [y0[1]], [None]
         for j in range(1, d + 1):
-            Q.append(ctx.var(f"c{j}/q", n, ("q", self.abscissae[j])))
-            QD.append(ctx.var(f"c{j}/qd", n, ("qd", self.abscissae[j])))
-            LAM.append(ctx.var(f"c{j}/lam", nc, ("lam", self.abscissae[j])) if nc else np.zeros(0))
+            fr = frac0 + dfrac * self.abscissae[j]
+            Q.append(ctx.var(f"{label}c{j}/q", n, ("q", fr)))
+            QD.append(ctx.var(f"{label}c{j}/qd", n, ("qd", fr)))
+            LAM.append(ctx.var(f"{label}c{j}/lam", nc, ("lam", fr)) if nc else np.zeros(0))
         points = []
         for j in range(1, d + 1):
             col = self.C[:, j - 1]
             dq = sum(float(col[r]) * Q[r] for r in range(d + 1))
             dqd = sum(float(col[r]) * QD[r] for r in range(d + 1))
-            res = ctx.apply(ctx.dyn, Q[j], QD[j], dq, dqd, ctx.h, ctx.tau, LAM[j], ctx.p)
-            ctx.impose(res, 2 * n + nc, "dynamics", ctx.dyn_units, sub=f"/{j}")
+            res = ctx.apply(ctx.dyn, Q[j], QD[j], dq, dqd, h, ctx.tau, LAM[j], ctx.p)
+            ctx.impose(res, 2 * n + nc, "dynamics", ctx.dyn_units, sub=f"/{label}{j}")
             points.append(InteriorPoint(Q[j], QD[j], LAM[j] if nc else None,
-                                        float(self.B[j - 1]), self.abscissae[j]))
+                                        float(self.B[j - 1]) * dfrac,
+                                        frac0 + dfrac * self.abscissae[j]))
         q_end = sum(float(self.D[r]) * Q[r] for r in range(d + 1))
         qd_end = sum(float(self.D[r]) * QD[r] for r in range(d + 1))
-        return SegmentOut(q_end, qd_end, points)
+        return (q_end, qd_end), points
 
 
 @hookimpl

@@ -83,14 +83,14 @@ class MultipleShooting(SegmentTranscription):
         else:
             self.tab = None
 
-    def transcribe(self, ocp, bk):
+    def transcribe(self, ocp, bk, refine=None):
         allowed = self.supported_backends(self.options)
         if allowed is not None and bk.name not in allowed:
             raise ValueError(f"transcription 'multiple_shooting' with integrator "
                              f"{self.options.integrator!r} does not run on backend "
                              f"{bk.name!r}; supported pairs: "
                              + ", ".join(f"multiple_shooting x {b}" for b in allowed))
-        return super().transcribe(ocp, bk)
+        return super().transcribe(ocp, bk, refine)
 
     def resolution(self):
         o = self.options
@@ -98,7 +98,7 @@ class MultipleShooting(SegmentTranscription):
 
     def segment(self, ctx: SegmentContext) -> SegmentOut:
         o = self.options
-        S = o.substeps
+        S = int(ctx.resolution.get("substeps", o.substeps))
         if o.integrator == "casadi":
             return self._casadi_segment(ctx)
         h_sub = ctx.h * (1.0 / S)
