@@ -134,4 +134,9 @@ class Declaration:
     wall_points: tuple[str, ...] = ()
     links: tuple[tuple[str, str], ...] = ()
     ellipses: tuple[tuple[str, Scalar, Scalar], ...] = field(default=())  # (body, a, b) to draw
+    #: The shapes kept at x >= 0 when the spec asks for every shape out of the wall
+    #: (``limits.wall = "shapes"``): named points and ``"ellipse:<body>"`` (that body's drawn
+    #: ellipse, centred at its frame origin, semi-axes a across and b along its frame). None:
+    #: every point a link joins and every drawn ellipse.
+    clearance: tuple[str, ...] | None = None
     pose: Pose | None = None  # the start pose's targets (None: the plugin's default_pose)

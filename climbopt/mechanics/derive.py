@@ -167,7 +167,26 @@ class SymbolicModel(Residuals):
                 if cname not in self.contact_names:
                     raise ValueError(f"group {gname!r}: unknown contact {cname!r}")
         self.wall_points = tuple(decl.wall_points)
+        self.shapes = self._shapes(decl)
         self._fn: dict[Any, ca.Function] = {}
+
+    def _shapes(self, decl) -> tuple[str, ...]:
+        """The declared clearance shapes, or every linked point and drawn ellipse."""
+        if decl.clearance is not None:
+            shapes = tuple(decl.clearance)
+        else:
+            linked = [nm for pair in decl.links for nm in pair]
+            shapes = tuple(dict.fromkeys(linked)) + tuple(f"ellipse:{b}"
+                                                          for b, _, _ in decl.ellipses)
+        drawn = {b for b, _, _ in decl.ellipses}
+        for s in shapes:
+            body = s.partition(":")[2] if s.startswith("ellipse:") else None
+            if body is None and s not in decl.points:
+                raise ValueError(f"clearance shape {s!r}: no such point; points: "
+                                 f"{', '.join(decl.points)}")
+            if body is not None and body not in drawn:
+                raise ValueError(f"clearance shape {s!r}: body {body!r} has no ellipse")
+        return shapes
 
     # -- plain functions -------------------------------------------------------------------
     @cached_property

@@ -145,3 +145,24 @@ class Residuals:
             idx = [self.point_names.index(nm) for nm in names]
             self._fn[key] = ca.Function("px", [self.q, self.p], [self.points[0, idx].T])
         return self._fn[key]
+
+    def clearance(self, shapes: tuple[str, ...]) -> ca.Function:
+        """The distance (m) of each shape from the wall, x >= 0 to be out of it: a point's x,
+        or for ``"ellipse:<body>"`` the ellipse's leftmost x,
+        o_x - sqrt((a cos theta)^2 + (b sin theta)^2) with o its centre and theta its angle."""
+        if not any(s.startswith("ellipse:") for s in shapes):
+            return self.point_x(shapes)
+        key = ("clear", shapes)
+        if key not in self._fn:
+            axes = {b: (a_, b_) for b, a_, b_ in self.decl.ellipses}
+            rows = []
+            for s in shapes:
+                if s.startswith("ellipse:"):
+                    body = s.partition(":")[2]
+                    (ox, _), th = self.frames[body]
+                    a_, b_ = axes[body]
+                    rows.append(ox - ca.sqrt((a_ * ca.cos(th)) ** 2 + (b_ * ca.sin(th)) ** 2))
+                else:
+                    rows.append(self.points[0, self.point_names.index(s)])
+            self._fn[key] = ca.Function("clear", [self.q, self.p], [ca.vertcat(*rows)])
+        return self._fn[key]

@@ -251,9 +251,9 @@ class Assembly:
         stage.quad.append(QuadPoint(s, stage.phase, k, h * pt.weight, pt.q, pt.qd, tau, sp, sm))
 
     def wall(self, stage: Stage, ph: PhaseOCP, q, tag: str):
-        if ph.free_wall_points:
-            w = ph.free_wall_points
-            x = self.backend.apply(self.ocp.model.sym.point_x(w), q, self.p)
+        if ph.clearance:
+            w = ph.clearance
+            x = self.backend.apply(self.ocp.model.sym.clearance(w), q, self.p)
             self.impose(x, len(w), f"{tag}/wall", "wall", ph.name, ["m"] * len(w), stage.index,
                         0.0, np.inf)
 

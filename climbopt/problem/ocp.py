@@ -28,6 +28,7 @@ class PhaseOCP:
     added: tuple[str, ...]  # constraints that land (impact) at the phase's start
     released: tuple[str, ...]  # constraints that lift off at the phase's end
     free_wall_points: tuple[str, ...]  # wall points not in contact: x >= 0
+    clearance: tuple[str, ...] = ()  # what the NLP keeps at x >= 0 (limits.wall)
 
 
 @dataclass
@@ -119,5 +120,15 @@ def build_ocp(spec: Spec, model: Model, phase_defs) -> OCP:
             name=pd.name, contacts=cons, groups=groups, segments=segs[i],
             added=tuple(c for c in cons if c not in prev),
             released=tuple(c for c in cons if c not in nxt),
-            free_wall_points=tuple(w for w in model.wall_points if w not in held_points)))
+            free_wall_points=tuple(w for w in model.wall_points if w not in held_points),
+            clearance=clearance(spec, model, held_points)))
     return OCP(spec, model, phases)
+
+
+def clearance(spec: Spec, model: Model, held: set[str]) -> tuple[str, ...]:
+    """The shapes a phase keeps at x >= 0: the free contact points, and with
+    ``limits.wall = "shapes"`` every declared shape not held on the wall."""
+    free = [w for w in model.wall_points if w not in held]
+    if spec.limits.wall == "shapes":
+        free += [s for s in model.sym.shapes if s not in held and s not in free]
+    return tuple(free)

@@ -52,6 +52,9 @@ class LimitsSpec:
     torque_max: float = opt.num(0.23, "N m", "|tau_i| bound", min=0.0, strict=True)
     power_max: float = opt.num(0.5, "W", "mechanical power bound", min=0.0, strict=True)
     power_limit: Literal["per_actuator", "shared"] = "per_actuator"
+    #: what stays out of the wall (x >= 0) while not in contact: the morphology's contact
+    #: points (the paper: foot and tail tip) or every declared shape (body ellipse, knee, ...)
+    wall: Literal["contact_points", "shapes"] = "contact_points"
     force_min: dict[str, float] | None = None  # None: the morphology's defaults
     force_max: dict[str, float] | None = None
 

@@ -80,7 +80,22 @@ def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 2
     }
     out["trajectory"] = (np.concatenate(traj_t) if traj_t else np.zeros(0),
                          np.concatenate(traj_x) if traj_x else np.zeros((0, 2 * n)))
+    out.update(penetration(model, out["trajectory"][1][:, :n]))
     return out
+
+
+def penetration(model: Model, q: np.ndarray) -> dict:
+    """The deepest any declared shape (every linked point, every drawn ellipse; the
+    morphology's ``clearance``) goes into the wall (m, >= 0) along the motion ``q`` (rows), and
+    which shape: whatever ``limits.wall`` kept out of it in the NLP."""
+    shapes = model.sym.shapes
+    if not shapes or q.size == 0:
+        return {"penetration_m": 0.0, "penetration_shape": ""}
+    fn = model.sym.clearance(shapes)
+    x = np.asarray(fn.map(q.shape[0])(q.T, model._p)).reshape(len(shapes), -1)
+    i, j = np.unravel_index(np.argmin(x), x.shape)
+    return {"penetration_m": max(0.0, -float(x[i, j])),
+            "penetration_shape": shapes[i] if x[i, j] < 0 else ""}
 
 
 def _integrator(model: Model, cons: tuple[str, ...], samples: int, rtol: float,

@@ -122,3 +122,77 @@ def test_roles_place_every_guessed_variable_in_time(built):
         assert 0.0 <= v.frac <= 1.0 and 0 <= v.phase < len(st.phases)
     assert {v.role for v in st.variables} >= {"q", "qd", "h", "tau", "s"}
     assert [v.role for v in st.variables if v.stage is None].count("h") == len(st.phases)
+
+
+def _small(**sections):
+    data = apply_overrides(read_toml(NOMINAL), SMALL)
+    for sec, table in sections.items():
+        data.setdefault(sec, {}).update(table)
+    return validate(data)
+
+
+def test_state_intervals_inside_a_torque_piece():
+    """``transcription.intervals`` splits each constant-torque piece into collocation
+    intervals (the state resolution) without changing the torque pieces (the problem)."""
+    one = Problem(_small())
+    three = Problem(_small(transcription={"intervals": 3}))
+    s1, s3 = one.structure, three.structure
+    assert [len(p.tau) for p in s1.phases] == [len(p.tau) for p in s3.phases] == [3, 3, 3]
+    d = one.transcription.options.degree
+    for a, b in zip(s1.segments(), s3.segments()):
+        assert len(b.quad) == 3 * len(a.quad) == 3 * d
+        assert b.resolution["intervals"] == 3 and a.resolution["intervals"] == 1
+    nlp = three.backend.nlp()
+    for s in s3.segments():  # the interval weights still add up to the piece's step
+        w = ca.Function("w", [nlp.x], [sum(q.w for q in s.quad) - s.h])(nlp.x0)
+        assert abs(float(w)) < 1e-12
+    assert three.resolution() == {"torque_pieces": [3, 3, 3],
+                                  "state": {"intervals": 3, "degree": d, "points": "legendre"},
+                                  "refined": {}}
+
+
+def test_refining_one_segment():
+    pr = Problem(_small(), refine={(1, 2): {"intervals": 2}})
+    res = pr.resolution()
+    assert res["refined"] == {"flight/2": {"intervals": 2, "degree": 3, "points": "legendre"}}
+    st = pr.structure
+    sizes = {(s.phase, s.seg): len(s.quad) for s in st.segments()}
+    assert sizes[(1, 2)] == 2 * sizes[(1, 1)] and sizes[(0, 2)] == sizes[(1, 1)]
+
+
+def test_ellipse_clearance_is_the_leftmost_point():
+    """x of the body ellipse's leftmost point, against a dense sample of its boundary."""
+    m = Problem(_small()).model
+    fn = m.sym.clearance(("ellipse:body",))
+    (body, a, b), = m.ellipses()
+    rng = np.random.default_rng(1)
+    s = np.linspace(0, 2 * np.pi, 20001)
+    for _ in range(5):
+        q = m.default_pose() + rng.normal(scale=0.5, size=m.n)
+        th = q[2]
+        xs = q[0] + a * np.cos(s) * np.cos(th) - b * np.sin(s) * np.sin(th)
+        assert float(fn(q, m._p)) == pytest.approx(xs.min(), abs=1e-9)
+
+
+def test_wall_shapes_switch():
+    """limits.wall = "shapes" keeps every linked point and the body ellipse out of the wall in
+    the phases where they are free; the paper's reading keeps the contact points only."""
+    paper = Problem(_small()).ocp.phases
+    shapes = Problem(_small(limits={"wall": "shapes"})).ocp.phases
+    assert [p.clearance for p in paper] == [p.free_wall_points for p in paper]
+    push, flight, _ = shapes
+    assert "ellipse:body" in push.clearance and "knee" in push.clearance
+    assert "foot" not in push.clearance and "tail_tip" not in push.clearance  # held
+    assert {"foot", "tail_tip", "knee", "ellipse:body"} <= set(flight.clearance)
+
+
+def test_penetration_names_the_deepest_shape():
+    from climbopt.runs.verify import penetration
+
+    m = Problem(_small()).model
+    q = np.tile(m.default_pose(), (3, 1))
+    assert penetration(m, q) == {"penetration_m": 0.0, "penetration_shape": ""}
+    q[1, 0] = 0.001  # body centre 1 mm from the wall, upright: the ellipse (a = 7 mm) is in it
+    out = penetration(m, q)
+    assert out["penetration_shape"] == "ellipse:body"
+    assert out["penetration_m"] == pytest.approx(m.params["a"] - 0.001, abs=1e-12)
