@@ -192,7 +192,9 @@ def test_penetration_names_the_deepest_shape():
     m = Problem(_small()).model
     q = np.tile(m.default_pose(), (3, 1))
     assert penetration(m, q) == {"penetration_m": 0.0, "penetration_shape": ""}
-    q[1, 0] = 0.001  # body centre 1 mm from the wall, upright: the ellipse (a = 7 mm) is in it
+    q[1, 3:] = 0.0  # legs and tail hanging straight down from the body centre, 15 mm out:
+    q[1, 2] = np.pi / 2  # pitched by 90 degrees, the ellipse (b = 15 mm across) touches x = 0
+    q[1, 0] = 0.012  # ... and 3 mm into the wall
     out = penetration(m, q)
     assert out["penetration_shape"] == "ellipse:body"
-    assert out["penetration_m"] == pytest.approx(m.params["a"] - 0.001, abs=1e-12)
+    assert out["penetration_m"] == pytest.approx(m.params["b"] - 0.012, abs=1e-12)
