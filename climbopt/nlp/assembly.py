@@ -228,8 +228,8 @@ class Assembly:
         tagp = f"{ph.name}/{k}/{j}"
         ub_s = pmax if not shared else np.inf
         frac = (k + pt.frac) / M
-        sp = self.variable(f"{tagp}/s+", nact, "s", stage.phase, frac, s, 0.0, ub_s)
-        sm = self.variable(f"{tagp}/s-", nact, "s", stage.phase, frac, s, 0.0, ub_s)
+        sp = self.variable(f"{tagp}/s+", nact, "s+", stage.phase, frac, s, 0.0, ub_s)
+        sm = self.variable(f"{tagp}/s-", nact, "s-", stage.phase, frac, s, 0.0, ub_s)
         power = [tau[i] * pt.qd[act[i]] for i in range(nact)]
         for i in range(nact):  # eq. 17: s+ - s- = tau_i qd_i
             self.impose(sp[i] - sm[i] - power[i], 1, f"{tagp}/slack/{m.actuated[i]}", "slack",
@@ -302,7 +302,8 @@ class Assembly:
         n, k, s = ocp.model.n, len(ph.contacts), stage.index
         qdd = self.variable(f"{ph.name}/liftoff/qdd", n, "qdd", stage.phase, 1.0, s)
         lb = np.array([0.0 if c in ph.released else -np.inf for c in ph.contacts])
-        lam = self.variable(f"{ph.name}/liftoff/lam", k, "lam", stage.phase, 1.0, s, lb, -lb)
+        lam = self.variable(f"{ph.name}/liftoff/lam", k, "liftoff_lam", stage.phase, 1.0, s, lb,
+                            -lb)
         r = self.backend.apply(ocp.model.sym.liftoff_residual(ph.contacts), q, qd, tau, qdd,
                                lam, self.p)
         self.impose(r, n + k, f"{ph.name}/liftoff", "liftoff", ph.name,

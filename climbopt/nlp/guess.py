@@ -94,3 +94,35 @@ def warm_start_from(sol, problem) -> dict | None:
             dur = t[idx[-1]] - t[idx[0]]
             backend.set_initial(v.handle, dur / ocp.phases[v.phase].segments / ocp.f("s"))
     return None
+
+
+def interpolate_point(src: StageStructure, x_src: np.ndarray, dst: StageStructure
+                      ) -> np.ndarray:
+    """A primal point for ``dst`` from the point ``x_src`` of ``src``, an NLP of the same
+    problem at another resolution: a variable that ``src`` has too (same name and size) keeps
+    its value; every other takes the values of ``src``'s variables of the same role and phase,
+    interpolated linearly in their place in the phase (``frac``); a variable whose role ``src``
+    lacks is 0."""
+    x_src = np.asarray(x_src, float)
+    named = {(v.name, v.size): v for v in src.variables}
+    table: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray]] = {}
+    groups: dict[tuple[str, int, int], list] = {}
+    for v in src.variables:
+        groups.setdefault((v.role, v.phase, v.size), []).append(v)
+    for key, vs in groups.items():
+        vs = sorted(vs, key=lambda v: v.frac)
+        table[key] = (np.array([v.frac for v in vs]),
+                      np.array([x_src[v.offset:v.offset + v.size] for v in vs]))
+    out = np.zeros(dst.n_variables)
+    for v in dst.variables:
+        same = named.get((v.name, v.size))
+        if same is not None:
+            out[v.offset:v.offset + v.size] = x_src[same.offset:same.offset + same.size]
+            continue
+        key = (v.role, v.phase, v.size)
+        if key not in table:
+            continue
+        fr, vals = table[key]
+        out[v.offset:v.offset + v.size] = [np.interp(v.frac, fr, vals[:, i])
+                                           for i in range(v.size)]
+    return out

@@ -47,8 +47,9 @@ class Var:
     """One variable block declared on the backend.
 
     ``role`` says what it holds: ``q``, ``qd`` (nodes and interior states), ``h`` (a phase's
-    step), ``tau``, ``lam`` (contact forces), ``s`` (the power slacks of eq. 17), ``mu``/``nu``
-    (projection multipliers), ``impulse``, ``qdd`` (lift-off accelerations) or ``aux``. ``phase``
+    step), ``tau``, ``lam`` (contact forces), ``s+``/``s-`` (the power slacks of eq. 17),
+    ``mu``/``nu`` (projection multipliers), ``impulse``, ``qdd``/``liftoff_lam`` (the lift-off's
+    accelerations and forces) or another word a transcription chooses. ``phase``
     and ``frac`` (0..1 within the phase) place it in time; ``stage`` is the stage that owns it
     (None for a phase's step h, which every segment of the phase shares).
     """

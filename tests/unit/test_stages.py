@@ -120,7 +120,7 @@ def test_roles_place_every_guessed_variable_in_time(built):
     _, st, _ = built
     for v in st.variables:
         assert 0.0 <= v.frac <= 1.0 and 0 <= v.phase < len(st.phases)
-    assert {v.role for v in st.variables} >= {"q", "qd", "h", "tau", "s"}
+    assert {v.role for v in st.variables} >= {"q", "qd", "h", "tau", "s+", "s-"}
     assert [v.role for v in st.variables if v.stage is None].count("h") == len(st.phases)
 
 
@@ -198,3 +198,23 @@ def test_penetration_names_the_deepest_shape():
     out = penetration(m, q)
     assert out["penetration_shape"] == "ellipse:body"
     assert out["penetration_m"] == pytest.approx(m.params["b"] - 0.012, abs=1e-12)
+
+
+def test_interpolated_point_between_resolutions(built):
+    """The same NLP back from itself; a finer state resolution gets every node, torque, step
+    and slack of the coarse point where their places coincide."""
+    from climbopt.nlp.guess import interpolate_point
+
+    pr, st, nlp = built
+    x = np.random.default_rng(2).normal(size=st.n_variables)
+    np.testing.assert_allclose(interpolate_point(st, x, st), x, rtol=0, atol=1e-15)
+    if pr.transcription.name != "collocation":
+        return
+    fine = Problem(pr.spec, refine={(k // 3, k % 3): {"intervals": 2} for k in range(9)})
+    y = interpolate_point(st, x, fine.structure)
+    coarse = {(v.role, v.phase, v.frac): x[v.offset:v.offset + v.size] for v in st.variables}
+    same = [v for v in fine.structure.variables if (v.role, v.phase, v.frac) in coarse]
+    assert {v.role for v in same} >= {"q", "qd", "tau", "h", "mu", "nu"}
+    for v in same:
+        want = coarse[(v.role, v.phase, v.frac)]
+        np.testing.assert_allclose(y[v.offset:v.offset + v.size], want, rtol=0, atol=1e-15)
