@@ -89,6 +89,11 @@ class Transcription(ABC):
         spec validation checks the pair with it. Default: the class attribute ``backends``."""
         return cls.backends
 
+    def refined(self, resolution: Mapping[str, Any]) -> dict[str, Any] | None:
+        """The next finer state resolution after a segment's ``resolution`` (what
+        certification refines a segment to), or None where it cannot be refined."""
+        return None
+
     @abstractmethod
     def transcribe(self, ocp: OCP, backend: Backend,
                    refine: Mapping[tuple[int, int], Mapping[str, Any]] | None = None
@@ -135,6 +140,12 @@ class Backend(ABC):
         ``options``, cannot solve what ``transcription`` declares; spec validation calls it.
         Default: every transcription."""
         return None
+
+    def nearby_start(self) -> dict[str, Any]:
+        """Solver options for a solve that starts from a primal point of a nearby problem (the
+        same problem at another resolution: ``warm_start = {"x": ...}`` without multipliers);
+        merged under the caller's options. Default: none."""
+        return {}
 
     def bind_structure(self, structure: StageStructure) -> None:
         """Receive the stage structure of the NLP just declared (called once, after the

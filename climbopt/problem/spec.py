@@ -21,7 +21,7 @@ from climbopt import options as opt
 from climbopt.errors import SpecError
 
 SECTIONS = ("experiment", "morphology", "task", "limits", "phases", "objective",
-            "transcription", "backend", "initial_guess", "sweep")
+            "transcription", "backend", "initial_guess", "accuracy", "sweep")
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,26 @@ class InitialGuessSpec:
 
 
 @dataclass(frozen=True)
+class AccuracySpec:
+    """[accuracy]: the tolerances a certified answer meets along its re-simulated motion, and
+    how far the state resolution may be refined to meet them (docs/accuracy.md)."""
+
+    certify: bool = False
+    body: float = opt.num(1e-4, "m", "body position, re-simulated against the NLP's nodes",
+                          min=0.0, strict=True)
+    joint_rate: float = opt.num(1.0, "rad/s", "joint rates, re-simulated against the nodes",
+                                min=0.0, strict=True)
+    power: float = opt.num(0.01, "1", "re-simulated power above its bound, relative", min=0.0)
+    force: float = opt.num(1e-4, "N", "a contact force beyond its bound along the motion",
+                           min=0.0)
+    wall: float = opt.num(1e-4, "m", "a kept-out shape inside the wall along the motion",
+                          min=0.0)
+    max_levels: int = opt.num(4, "1", "refinements of the state resolution at most", min=0,
+                              max=8)
+    samples: int = opt.num(20, "1", "re-simulation samples per segment", min=2, max=1000)
+
+
+@dataclass(frozen=True)
 class Spec:
     experiment: ExperimentSpec = ExperimentSpec()
     morphology: MorphologySpec = MorphologySpec()
@@ -90,6 +110,7 @@ class Spec:
     backend: PluginSection = PluginSection("casadi")
     initial_guess: InitialGuessSpec = InitialGuessSpec()
     sweep: dict[str, Any] | None = None
+    accuracy: AccuracySpec = AccuracySpec()
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved spec as plain data (what summary.json and MLflow record)."""
@@ -256,8 +277,10 @@ def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
     if sweep is not None and not isinstance(sweep, dict):
         raise SpecError("sweep", f"must be a table; got {sweep!r}")
     _check_finite(data)
+    accuracy = opt.build(AccuracySpec, _table(data, "accuracy"), "accuracy")
     return Spec(exp, morph_spec, task, limits, phases, PluginSection(o_name, o_opts),
-                PluginSection(t_name, t_opts), PluginSection(b_name, b_opts), ig, sweep)
+                PluginSection(t_name, t_opts), PluginSection(b_name, b_opts), ig, sweep,
+                accuracy)
 
 
 def _check_finite(node, path=""):

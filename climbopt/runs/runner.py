@@ -90,7 +90,12 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
 
             warm_start = warm_start_from(Solution.load(spec.initial_guess.from_run), problem)
         opts = {"output_file": folder / "ipopt.log", **(solver_options or {})}
-        sol = problem.solve(opts, warm_start=warm_start)
+        if spec.accuracy.certify:  # refine the state resolution until the tolerances hold
+            from climbopt.runs.certify import certify
+
+            problem, sol = certify(spec, opts, warm_start, problem)
+        else:
+            sol = problem.solve(opts, warm_start=warm_start)
         sol.summary.update(base)
         _verify_and_save(problem, sol, folder, figures)
         sol.summary["complete"] = True

@@ -84,6 +84,40 @@ def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 2
     return out
 
 
+def segment_motion(model: Model, sol: Solution, phases, samples: int = 20,
+                   rtol: float = 1e-8, atol: float = 1e-10) -> list[dict]:
+    """Every segment re-simulated on its own, from the NLP's start node with the segment's
+    torque: its phase index, segment index, the sampled q and qd (rows), the torque, and the
+    body position (m) and joint-rate (rad/s) errors at its end against the NLP's end node (inf
+    where the integrator gave up)."""
+    n = model.n
+    ang = [i for i, u in enumerate(model.coordinate_units()) if u == "rad" and i >= 3]
+    t, q, qd, ph = sol.arrays["t"], sol.arrays["q"], sol.arrays["qd"], sol.arrays["phase"]
+    tau, seg_ph = sol.arrays["tau"], sol.arrays["seg_phase"]
+    out = []
+    for iph, phase in enumerate(phases):
+        nodes = np.where(ph == iph)[0]
+        segs = np.where(seg_ph == iph)[0]
+        F = _integrator(model, tuple(phase.contacts), samples, rtol, atol)
+        for j, k in enumerate(segs):
+            a, b = nodes[j], nodes[j + 1]
+            x0 = np.concatenate([q[a], qd[a]])
+            try:
+                ys = F(x0=x0, u=tau[k], p=np.concatenate([model._p, [t[b] - t[a]]]))["xf"]
+                ys = np.hstack([x0[:, None], ys.full()])
+            except RuntimeError:  # the integrator gave up
+                ys = np.full((2 * n, samples), np.nan)
+            end = ys[:, -1]
+            ok = bool(np.all(np.isfinite(ys)))
+            body = float(np.hypot(*(end[:2] - q[b][:2]))) if ok else float("inf")
+            rate = (float(np.abs(end[n:][ang] - qd[b][ang]).max()) if ang else 0.0) if ok \
+                else float("inf")
+            good = ys if ok else np.repeat(x0[:, None], samples, axis=1)
+            out.append({"phase": iph, "seg": j, "q": good[:n].T, "qd": good[n:].T, "tau": tau[k],
+                        "body": body, "joint_rate": rate})
+    return out
+
+
 def penetration(model: Model, q: np.ndarray) -> dict:
     """The deepest any declared shape (every linked point, every drawn ellipse; the
     morphology's ``clearance``) goes into the wall (m, >= 0) along the motion ``q`` (rows), and

@@ -36,7 +36,7 @@ from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import StageStructure
 from climbopt.plugin.interfaces import Backend
 from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
-from climbopt_plugins.backends.ipopt import WARM_START, from_ipopt
+from climbopt_plugins.backends.ipopt import NEARBY_START, WARM_START, from_ipopt
 
 
 @dataclass(frozen=True)
@@ -160,6 +160,11 @@ class CasadiBackend(Backend):
     def apply(self, fn, *args):
         out = fn.call([ca.SX(a) if isinstance(a, np.ndarray) else a for a in args])
         return out[0] if len(out) == 1 else tuple(out)
+
+    def nearby_start(self):
+        if getattr(self.options, "solver", "ipopt") == "fatrop":
+            return {}
+        return dict(NEARBY_START)
 
     def set_initial(self, var, value):
         blk, _ = self._offset[id(var)]

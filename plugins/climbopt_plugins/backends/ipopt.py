@@ -28,6 +28,13 @@ DEFAULTS = {"max_iter": 2000, "tol": 1e-8, "acceptable_tol": 1e-6, "print_level"
 WARM_START = {"mu_init": 1e-4, "warm_start_bound_push": 1e-3,
               "warm_start_mult_bound_push": 1e-3}
 
+#: A start from the primal point of the same problem at a coarser state resolution (no
+#: multipliers): at dy = 40 mm, dt = 0.14 s, 10 torque pieces, 4 collocation intervals per piece
+#: started this way from the 2-interval optimum converged in 85 iterations (cold: failed after
+#: 277); docs/accuracy.md.
+NEARBY_START = {"mu_init": 1e-4, "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
+                "warm_start_mult_bound_push": 1e-6}
+
 _IPOPT = {
     "Solve_Succeeded": ("optimal", False),
     "Solved_To_Acceptable_Level": ("optimal", True),

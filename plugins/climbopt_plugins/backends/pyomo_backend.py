@@ -37,7 +37,7 @@ from climbopt import hookimpl
 from climbopt.nlp.result import BackendResult
 from climbopt.plugin.interfaces import Backend
 from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
-from climbopt_plugins.backends.ipopt import WARM_START, from_ipopt
+from climbopt_plugins.backends.ipopt import NEARBY_START, WARM_START, from_ipopt
 from climbopt_plugins.backends.pyomo_expr import PVec, algebra, entries, is_num, pyo
 from climbopt_plugins.backends.sx_replay import replay
 
@@ -161,6 +161,11 @@ class PyomoBackend(Backend):
                     dense[lin] = nz[j]
                 vecs.append(PVec(dense))
         return vecs[0] if len(vecs) == 1 else tuple(vecs)
+
+    def nearby_start(self):
+        if getattr(self.options, "solver", "ipopt") == "fatrop":
+            return {}
+        return dict(NEARBY_START)
 
     def set_initial(self, var, value):
         off, n = self._blocks[id(var)]

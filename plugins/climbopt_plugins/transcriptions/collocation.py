@@ -52,6 +52,10 @@ class Collocation(SegmentTranscription):
         o = self.options
         return {"intervals": o.intervals, "degree": o.degree, "points": o.points}
 
+    def refined(self, resolution):
+        m = int(resolution.get("intervals", self.options.intervals))
+        return {**resolution, "intervals": 2 * m} if 2 * m <= 64 else None
+
     def segment(self, ctx: SegmentContext) -> SegmentOut:
         """One constant-torque piece as ``intervals`` collocation intervals of h / intervals
         each (eq. B.1-B.9 per interval), joined by continuity of q and qd; the piece's end is

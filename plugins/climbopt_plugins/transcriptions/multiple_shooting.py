@@ -96,6 +96,12 @@ class MultipleShooting(SegmentTranscription):
         o = self.options
         return {"integrator": o.integrator, "order": o.order, "substeps": o.substeps}
 
+    def refined(self, resolution):
+        if self.options.integrator == "casadi":
+            return None
+        s = int(resolution.get("substeps", self.options.substeps))
+        return {**resolution, "substeps": 2 * s} if 2 * s <= 400 else None
+
     def segment(self, ctx: SegmentContext) -> SegmentOut:
         o = self.options
         S = int(ctx.resolution.get("substeps", o.substeps))

@@ -1,0 +1,135 @@
+"""Certified answers: an optimum checked along its re-simulated motion, the state resolution
+refined where it is not accurate enough (``[accuracy] certify = true``; docs/accuracy.md).
+
+Each level solves the NLP, then re-simulates every segment from the NLP's own start node with
+that segment's torque (CVODES, ``samples`` points per segment) and measures, per segment: the
+body position and joint-rate errors at the segment's end against the NLP's end node, the power
+|tau_i qd_i| along the motion against its bound, the contact forces (eq. 10) along the motion
+against their bounds, and the depth into the wall of every shape the phase keeps out of it. A
+segment over any tolerance gets the transcription's next finer state resolution
+(``Transcription.refined``: collocation doubles its intervals, multiple shooting its
+substeps); the torque pieces, i.e. the problem, never change. The next level starts from the
+previous optimum moved onto the finer NLP (``climbopt.nlp.guess.interpolate_point``). It stops
+when every segment holds its tolerances (``certified``) or after ``max_levels`` refinements.
+
+An answer that misses its tolerances keeps its solver status (so its exit code) and says
+``certified: false`` with the segments and figures that missed.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from climbopt.nlp.guess import interpolate_point
+from climbopt.problem.spec import AccuracySpec, Spec
+from climbopt.runs.problem import Problem
+from climbopt.runs.solution import Solution
+from climbopt.runs.verify import segment_motion
+
+
+@dataclass(frozen=True)
+class SegmentCheck:
+    """One segment's accuracy figures (SI; ``power`` relative to its bound, > 0 above it)."""
+
+    phase: str
+    seg: int
+    body: float
+    joint_rate: float
+    power: float
+    force: float
+    wall: float
+
+    def misses(self, acc: AccuracySpec) -> list[str]:
+        out = [k for k in ("body", "joint_rate", "power", "force", "wall")
+               if getattr(self, k) > getattr(acc, k)]
+        return out
+
+
+def check(problem: Problem, sol: Solution, acc: AccuracySpec) -> list[SegmentCheck]:
+    """Every segment's figures along its own re-simulated motion."""
+    ocp, model = problem.ocp, problem.model
+    lim = problem.spec.limits
+    act = list(model.sym.act_index)
+    out = []
+    for mo in segment_motion(model, sol, ocp.phases, acc.samples):
+        ph = ocp.phases[mo["phase"]]
+        q, qd, u = mo["q"], mo["qd"], mo["tau"]
+        pw = np.abs(u[None, :] * qd[:, act])
+        power = (float(pw.sum(axis=1).max()) if lim.power_limit == "shared"
+                 else float(pw.max())) / lim.power_max - 1.0
+        force = 0.0
+        if ph.contacts:
+            lam = np.array([model.contact_forces(a, b, u, ph.contacts) for a, b in zip(q, qd)])
+            for ic, c in enumerate(ph.contacts):
+                lo, hi = ocp.force_min.get(c, -np.inf), ocp.force_max.get(c, np.inf)
+                force = max(force, float(np.max(lo - lam[:, ic])), float(np.max(lam[:, ic] - hi)))
+        wall = 0.0
+        if ph.clearance:
+            fn = model.sym.clearance(ph.clearance)
+            x = np.asarray(fn.map(q.shape[0])(q.T, model._p))
+            wall = max(0.0, -float(x.min()))
+        out.append(SegmentCheck(ph.name, mo["seg"], mo["body"], mo["joint_rate"], power,
+                                max(force, 0.0), wall))
+    return out
+
+
+def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
+            problem: Problem | None = None) -> tuple[Problem, Solution]:
+    """Solve ``spec``, check, refine and re-solve until certified or out of levels; the last
+    level's problem and solution, its summary with ``certified``, ``refinement`` (one entry a
+    level) and ``accuracy`` (the worst figures and the segments that missed)."""
+    acc = spec.accuracy
+    options = dict(options or {})
+    problem = problem or Problem(spec)
+    t0 = time.perf_counter()
+    sol = problem.solve(options, warm_start=warm_start)
+    history: list[dict[str, Any]] = []
+    certified, missed, checks = False, [], []
+    for level in range(acc.max_levels + 1):
+        s = sol.summary
+        entry = {"level": level, "status": s["status"], "cot": s["cot"],
+                 "iterations": s["iterations"], "n_variables": s["n_variables"],
+                 "refined_segments": len(problem.refine), "seconds": time.perf_counter() - t0}
+        if s["status"] != "optimal":
+            history.append(entry)
+            checks = []
+            break
+        checks = check(problem, sol, acc)
+        missed = [(c, c.misses(acc)) for c in checks if c.misses(acc)]
+        entry.update(worst(checks), missed=len(missed))
+        history.append(entry)
+        if not missed:
+            certified = True
+            break
+        refine = dict(problem.refine)
+        index = {ph.name: i for i, ph in enumerate(problem.ocp.phases)}
+        stages = {(s_.phase, s_.seg): s_ for s_ in problem.structure.segments()}
+        for c, _ in missed:
+            key = (index[c.phase], c.seg)
+            finer = problem.transcription.refined(stages[key].resolution)
+            if finer is not None:
+                refine[key] = finer
+        if level == acc.max_levels or refine == problem.refine:
+            break
+        finer_problem = Problem(spec, refine)
+        x0 = interpolate_point(problem.structure, sol.arrays["nlp_x"], finer_problem.structure)
+        t0 = time.perf_counter()
+        sol = finer_problem.solve({**finer_problem.backend.nearby_start(), **options},
+                                  warm_start={"x": x0})
+        problem = finer_problem
+    sol.summary.update(
+        certified=certified, refinement=history,
+        accuracy={"tolerances": asdict(acc), **(worst(checks) if checks else {}),
+                  "missed": [{"segment": f"{c.phase}/{c.seg}", "over": over}
+                             for c, over in missed]})
+    return problem, sol
+
+
+def worst(checks: list[SegmentCheck]) -> dict[str, float]:
+    """The worst figure of each kind over the segments."""
+    return {k: max((getattr(c, k) for c in checks), default=0.0)
+            for k in ("body", "joint_rate", "power", "force", "wall")}
