@@ -99,7 +99,23 @@ def _print_summary(s: dict, folder: Path) -> None:
     print(f"re-simulation body {g('resim_error_m', '{:.2e}')} m, angle "
           f"{g('resim_error_rad', '{:.2e}')} rad, joint rates {g('resim_error_rate', '{:.3g}')}"
           f" rad/s; impact {g('impact_error', '{:.1e}')}")
+    if "certified" in s:
+        print(_certificate_line(s))
     print(f"saved         {folder}")
+
+
+def _certificate_line(s: dict) -> str:
+    """One line on a certified run: met or not, after how many levels, the worst figures."""
+    a, levels = s.get("accuracy", {}), len(s.get("refinement", []))
+    worst = (f"body {a.get('body', float('nan')):.1e} m, joint rates "
+             f"{a.get('joint_rate', float('nan')):.3g} rad/s, power "
+             f"{a.get('power', float('nan')):+.1%} of its bound, force "
+             f"{a.get('force', float('nan')):.1e} N, wall {a.get('wall', float('nan')):.1e} m")
+    if s["certified"]:
+        return f"certified     yes, after {levels - 1} refinement(s): {worst}"
+    missed = ", ".join(f"{m['segment']} ({'/'.join(m['over'])})" for m in a.get("missed", []))
+    return (f"certified     NO after {levels - 1} refinement(s): {worst}; over the tolerances: "
+            f"{missed or 'the solve did not end optimal'}")
 
 
 def main(argv=None) -> int:

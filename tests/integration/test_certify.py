@@ -1,0 +1,62 @@
+"""Certified answers ([accuracy] certify = true; climbopt.runs.certify): a segment that misses
+its tolerances is refined and the answer re-solved until every segment holds them; checked
+against an independent phase-wise re-simulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from climbopt.problem.resolve import load_spec
+from climbopt.runs.certify import certify, check
+from climbopt.runs.verify import resimulate
+
+NOMINAL = "runs/nominal.toml"
+SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14",
+         "backend.options.print_level=0"]
+# loose enough for one refinement of the small fixture, tight enough that its coarse answer
+# misses them (joint rates 82 rad/s off at one interval per torque piece, 38 at two)
+LOOSE = ["accuracy.certify=true", "accuracy.joint_rate=50", "accuracy.body=1e-4",
+         "accuracy.power=0.2", "accuracy.force=1.0", "accuracy.wall=1e-3",
+         "accuracy.max_levels=2"]
+
+
+@pytest.fixture(scope="module")
+def certified():
+    spec = load_spec(NOMINAL, SMALL + LOOSE)
+    return spec, *certify(spec)
+
+
+def test_a_miss_is_refined_away(certified):
+    spec, problem, sol = certified
+    s = sol.summary
+    assert s["status"] == "optimal" and s["certified"] is True
+    levels = s["refinement"]
+    assert len(levels) == 2 and levels[0]["missed"] > 0 and levels[1]["missed"] == 0
+    assert levels[0]["joint_rate"] > spec.accuracy.joint_rate >= levels[1]["joint_rate"]
+    assert levels[1]["refined_segments"] == levels[0]["missed"] > 0
+    assert s["resolution"]["torque_pieces"] == [3, 3, 3]  # the problem did not change
+    assert all(r["intervals"] == 2 for r in s["resolution"]["refined"].values())
+    assert s["accuracy"]["missed"] == []
+
+
+def test_the_certificate_agrees_with_an_independent_resimulation(certified):
+    spec, problem, sol = certified
+    acc = spec.accuracy
+    # the checks again, from scratch, on the returned answer
+    assert all(not c.misses(acc) for c in check(problem, sol, acc))
+    # and a phase-wise re-simulation (from each phase's first node, not each segment's)
+    ver = resimulate(problem.model, sol, problem.ocp.phases, samples_per_segment=40)
+    assert ver["resim_error_m"] < 10 * acc.body
+    assert ver["peak_power_resim"] <= (1 + acc.power) * spec.limits.power_max * 1.05
+    assert np.isfinite(ver["resim_error_rate"])
+
+
+def test_levels_stop_at_the_limit_and_say_so():
+    spec = load_spec(NOMINAL, SMALL + ["accuracy.certify=true", "accuracy.max_levels=0"])
+    _, sol = certify(spec)
+    s = sol.summary
+    assert s["status"] == "optimal" and s["certified"] is False  # still a result
+    assert len(s["refinement"]) == 1 and s["accuracy"]["missed"]
+    assert {m["segment"].split("/")[0] for m in s["accuracy"]["missed"]} <= {"push", "flight",
+                                                                           "landing"}
