@@ -167,6 +167,8 @@ class Assembly:
                 stage.start = block.nodes[k]
                 tau = self.torque(stage, ph)
                 block.tau.append(tau)
+                if ocp.spec.limits.piece_starts:
+                    self.piece_start(stage, ph, q, qd, tau)
                 ctx = SegmentContext(self, stage, ph, q, qd, tau, h)
                 out = self.transcription.segment(ctx)
                 for j, pt in enumerate(out.points):
@@ -249,6 +251,50 @@ class Assembly:
                                 s, lo / fu, hi / fu)
         self.wall(stage, ph, pt.q, tagp)
         stage.quad.append(QuadPoint(s, stage.phase, k, h * pt.weight, pt.q, pt.qd, tau, sp, sm))
+
+    def piece_start(self, stage: Stage, ph: PhaseOCP, q, qd, tau):
+        """The power and contact-force bounds at the piece's first point, under its own torque
+        (``limits.piece_starts``): |tau_i qd_i| <= P_max (or their sum, through slacks), and
+        the contact forces of eq. 10 there (variables qdd, lam held by M qdd = f_cg + u +
+        J^T lam, J qdd + Jdot qd = 0) within their bounds."""
+        ocp, s = self.ocp, stage.index
+        m = ocp.model
+        act, nact = m.sym.act_index, len(m.actuated)
+        lim = ocp.spec.limits
+        pmax = lim.power_max / ocp.f("W")
+        k, frac = stage.seg, stage.seg / ph.segments
+        tag = f"{ph.name}/{k}/start"
+        power = [tau[i] * qd[act[i]] for i in range(nact)]
+        if lim.power_limit == "shared":
+            sp = self.variable(f"{tag}/s+", nact, "s+", stage.phase, frac, s, 0.0)
+            sm = self.variable(f"{tag}/s-", nact, "s-", stage.phase, frac, s, 0.0)
+            for i in range(nact):
+                self.impose(sp[i] - sm[i] - power[i], 1, f"{tag}/slack/{m.actuated[i]}",
+                            "slack", ph.name, ["W"], s)
+            self.impose(vsum(sp + sm, nact), 1, f"{tag}/power", "power", ph.name, ["W"], s,
+                        -np.inf, pmax)
+        else:
+            for i in range(nact):
+                self.impose(power[i], 1, f"{tag}/power/{m.actuated[i]}", "power", ph.name,
+                            ["W"], s, -pmax, pmax)
+        if not ph.contacts:
+            return
+        nc, n = len(ph.contacts), m.n
+        bounded = [(ic, c) for ic, c in enumerate(ph.contacts)
+                   if np.isfinite(ocp.force_min.get(c, -np.inf))
+                   or np.isfinite(ocp.force_max.get(c, np.inf))]
+        if not bounded:
+            return
+        qdd = self.variable(f"{tag}/qdd", n, "qdd", stage.phase, frac, s)
+        lam = self.variable(f"{tag}/lam", nc, "start_lam", stage.phase, frac, s)
+        r = self.backend.apply(m.sym.liftoff_residual(ph.contacts), q, qd, tau, qdd, lam, self.p)
+        self.impose(r, n + nc, f"{tag}/dynamics", "dynamics", ph.name,
+                    ["N"] * 2 + ["N m"] * (n - 2) + ocp.contact_units(ph.contacts, "rate"), s)
+        cx = ocp.contact_units(ph.contacts, "force")
+        for ic, c in bounded:
+            fu = ocp.f(cx[ic])
+            self.impose(lam[ic], 1, f"{tag}/force/{c}", "force", ph.name, [cx[ic]], s,
+                        ocp.force_min.get(c, -np.inf) / fu, ocp.force_max.get(c, np.inf) / fu)
 
     def wall(self, stage: Stage, ph: PhaseOCP, q, tag: str):
         if ph.clearance:

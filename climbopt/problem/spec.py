@@ -55,6 +55,9 @@ class LimitsSpec:
     #: what stays out of the wall (x >= 0) while not in contact: the morphology's contact
     #: points (the paper: foot and tail tip) or every declared shape (body ellipse, knee, ...)
     wall: Literal["contact_points", "shapes"] = "contact_points"
+    #: also impose the power and contact-force bounds at each torque piece's first point,
+    #: under its own torque (where the forces jump with the torque), not only inside it
+    piece_starts: bool = False
     force_min: dict[str, float] | None = None  # None: the morphology's defaults
     force_max: dict[str, float] | None = None
 

@@ -60,3 +60,19 @@ def test_levels_stop_at_the_limit_and_say_so():
     assert len(s["refinement"]) == 1 and s["accuracy"]["missed"]
     assert {m["segment"].split("/")[0] for m in s["accuracy"]["missed"]} <= {"push", "flight",
                                                                            "landing"}
+
+
+def test_piece_starts_hold_the_forces_where_the_torque_changes():
+    """The tail's push goes negative right after a torque change, between the interior points
+    where the bound is imposed; ``limits.piece_starts`` imposes it there too."""
+    figures = {}
+    for on in ("false", "true"):
+        spec = load_spec(NOMINAL, SMALL + ["accuracy.certify=true", "accuracy.max_levels=0",
+                                           f"limits.piece_starts={on}"])
+        problem, sol = certify(spec)
+        assert sol.summary["status"] == "optimal"
+        figures[on] = sol.summary["accuracy"]["force"]
+        starts = [ch for ch in problem.checked if ch.constraint.tag.endswith("start/force/tail_x")]
+        assert bool(starts) == (on == "true")
+        assert all(ch.violation.max() < 1e-6 for ch in starts)
+    assert figures["true"] < figures["false"] / 10, figures
