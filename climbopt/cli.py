@@ -43,6 +43,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--multistart", default=None, metavar="GUESS,GUESS,...",
                    help="solve from each named initial guess in parallel first, then finish "
                    "the run warm-started from the best optimum (all guesses logged)")
+    loud = r.add_mutually_exclusive_group()
+    loud.add_argument("--quiet", action="store_true",
+                      help="no live progress line on stderr")
+    loud.add_argument("--verbose", action="store_true",
+                      help="IPOPT's full output on the console (instead of ipopt.log)")
     sub.add_parser("plugins", help="list the registered plugins")
     sw = sub.add_parser("sweep", help="run a spec's [sweep] in parallel, tracked as one parent")
     _spec_args(sw)
@@ -83,8 +88,12 @@ def _print_summary(s: dict, folder: Path) -> None:
         v = s.get(k)
         return fmt.format(v) if isinstance(v, (int, float)) else str(v)
 
+    from climbopt.runs.explain import why
+
     print(f"status        {s.get('status')}  ({s.get('return_status', '')})")
     if s.get("status") != "optimal":
+        for line in why(s, folder):
+            print(line)
         print("              not a solution: the figures below are the solver's last iterate")
     print(f"CoT           {g('cot')}   (objective {g('objective')})")
     wf = s.get("work_fraction", {})
@@ -111,12 +120,7 @@ def main(argv=None) -> int:
         if args.command == "plugins":
             return _plugins()
         if args.command == "validate":
-            import json
-
-            from climbopt.problem.resolve import load_spec
-
-            print(json.dumps(load_spec(args.spec, args.overrides).to_dict(), indent=2))
-            return 0
+            return _validate(args)
         if args.command == "compare":
             from climbopt.studies.compare import main_compare
 
@@ -175,26 +179,73 @@ def _plugins() -> int:
     return 0
 
 
+def _validate(args) -> int:
+    """The spec as TOML with every default and the morphology's parameter values filled in;
+    for a spec with [sweep], its points."""
+    from climbopt.problem.resolve import load_spec, resolve
+    from climbopt.tomlw import dumps
+
+    spec = load_spec(args.spec, args.overrides)
+    d = spec.to_dict()
+    model = resolve(spec).model
+    d["morphology"]["params"] = dict(model.params)
+    sweep = d.pop("sweep", None)
+    comments = {"morphology.params": "parameter values as resolved (SI)"}
+    if sweep is not None:
+        from climbopt.problem.spec import read_toml
+        from climbopt.studies.sweep_plan import plan
+
+        pl = plan(read_toml(args.spec), args.overrides)
+        d["sweep"] = {"mode": pl.mode, "continuation": pl.continuation, "metric": pl.metric,
+                      "axes": list(pl.axes), "chains": len({p.chain for p in pl.points}),
+                      "points": [{"index": p.index, **p.values, "chain": p.chain,
+                                  "warm_from": p.warm_from} for p in pl.points]}
+        comments["sweep"] = (f"the sweep's {len(pl.points)} points (warm_from: the point "
+                             "each starts from)")
+    mcls = type(resolve(spec).morphology)
+    notes = {f"morphology.params.{k}": p.unit for k, p in getattr(mcls, "params", {}).items()}
+    print(dumps(d, comments, notes), end="")
+    return 0
+
+
 def _run(args) -> int:
     from climbopt.nlp.status import exit_code
     from climbopt.problem.resolve import load_spec
+    from climbopt.runs.progress import LiveLine, run_name
     from climbopt.runs.runner import check_out, run
 
     spec = load_spec(args.spec, args.overrides)
     if args.out is not None:
         check_out(args.out)
+    live = None if (args.quiet or args.verbose) else LiveLine(spec.experiment.name)
+    loud = {"solver_options": {"output_file": None}} if args.verbose else {}
+    name = run_name(Path(args.spec).stem, args.overrides)
     try:
         if args.multistart is not None:
-            from climbopt.studies.multistart import run_multistart
+            from climbopt.studies.multistart import run_multistart, table
 
             sol, folder = run_multistart(spec, args.multistart, args.out,
-                                         track=not args.no_track, figures=not args.no_figures)
+                                         track=not args.no_track, figures=not args.no_figures,
+                                         progress=live, run_name=name)
         else:
             sol, folder = run(spec, out=args.out, track=not args.no_track,
-                              figures=not args.no_figures)
+                              figures=not args.no_figures, progress=live, run_name=name,
+                              **loud)
     except KeyboardInterrupt:
         print("climbopt: interrupted; the run is recorded as killed", file=sys.stderr)
         return 3
+    finally:
+        if live is not None:
+            live.close()
+    if args.multistart is not None:
+        import json
+
+        ms = folder / "multistart" / "multistart.json"
+        if ms.is_file():
+            print("multistart    (each guess solved cold; the run below is warm-started "
+                  "from the best)")
+            for line in table(json.loads(ms.read_text())["rows"], folder / "multistart"):
+                print("  " + line)
     _print_summary(sol.summary, folder)
     return exit_code(sol.summary.get("status", "failed"))
 

@@ -15,8 +15,20 @@ from typing import Any, Literal, Union, get_args, get_origin
 
 from climbopt.errors import SpecError
 
+_WORDS = {int: ("an integer", "integers"), float: ("a number", "numbers"),
+          str: ("a string", "strings"), bool: ("true or false", "booleans"),
+          dict: ("a table", "tables")}
+
 
 def _describe(tp) -> str:
+    """``tp`` in the words of a TOML user (TOML has lists, no tuples)."""
+    if tp in _WORDS:
+        return _WORDS[tp][0]
+    if get_origin(tp) in (tuple, list):
+        args = [a for a in get_args(tp) if a is not Ellipsis]
+        if len(set(args)) == 1 and args[0] in _WORDS:
+            return f"a list of {_WORDS[args[0]][1]}"
+        return "a list"
     if get_origin(tp) is Literal:
         return " or ".join(repr(a) for a in get_args(tp))
     if get_origin(tp) in (Union, types.UnionType):

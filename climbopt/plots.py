@@ -24,37 +24,117 @@ def _flight_spans(sol: Solution, phases):
             yield t[idx[0]], t[idx[-1]]
 
 
-def stick_figure(model: Model, sol: Solution, path: Path, every: int = 3) -> Path:
+def _key_poses(sol: Solution, phases=None) -> list[tuple[str, int]]:
+    """(label, node) of start, lift-off, apex, touch-down and end (those that exist)."""
+    q, ph = sol.arrays["q"], sol.arrays["phase"]
+    names = [str(n) for n in sol.arrays.get("phase_names", [])]
+    if phases is not None:
+        flight = [i for i, p in enumerate(phases) if not p.contacts]
+    else:
+        flight = [i for i, n in enumerate(names) if "flight" in n]
+    out = [("start", 0)]
+    if flight:
+        idx = np.where(ph == flight[0])[0]
+        if len(idx):
+            out.append(("lift-off", int(idx[0])))
+            out.append(("apex", int(idx[np.argmax(q[idx, 1])])))
+            out.append(("touch-down", int(idx[-1])))
+    out.append(("end", len(q) - 1))
+    keep: dict[int, str] = {}
+    for label, i in out:  # one pose for two events at the same node: "apex = touch-down"
+        keep[i] = f"{keep[i]} = {label}" if i in keep else label
+    return [(label, i) for i, label in keep.items()]
+
+
+def _spread(ys: list[float], gap: float) -> list[float]:
+    """Label heights at least ``gap`` apart, as close to ``ys`` as a simple pass allows."""
+    order = np.argsort(ys)
+    out = list(ys)
+    last = -np.inf
+    for i in order:
+        out[i] = max(ys[i], last + gap)
+        last = out[i]
+    return out
+
+
+def stick_figure(model: Model, sol: Solution, path: Path, every: int = 3,
+                 phases=None) -> Path:
+    """The stride: faint stick figures every ``every`` nodes, five labelled poses (start,
+    lift-off, apex, touch-down, end) with the body ellipse, and the body centre's path coloured
+    by time (colour bar), solid in stance and dashed in flight."""
+    from matplotlib.collections import LineCollection
+
     decl = model.sym.decl
-    q = sol.arrays["q"]
-    fig, ax = plt.subplots(figsize=(4.5, 7))
-    ax.axvline(0.0, color="saddlebrown", lw=3, label="wall")
+    q, t, ph = sol.arrays["q"], sol.arrays["t"] * 1e3, sol.arrays["phase"]
+    fig, ax = plt.subplots(figsize=(5.6, 7))
     cmap = plt.get_cmap("viridis")
-    idx = list(range(0, len(q), every)) + [len(q) - 1]
+    norm = plt.Normalize(t[0], t[-1])
     ellipses = model.ellipses()
-    for c, i in enumerate(idx):
+
+    def draw(i, color, lw, alpha, body=True):
         pts = model.points(q[i])
-        col = cmap(c / max(len(idx) - 1, 1))
         for a, b in decl.links:
             ax.plot([pts[a][0] * 1e3, pts[b][0] * 1e3], [pts[a][1] * 1e3, pts[b][1] * 1e3],
-                    color=col, lw=1.2, alpha=0.8)
-        for body, ea, eb in ellipses:
-            ang = q[i][2] if body == decl.base.name else 0.0
-            ax.add_patch(Ellipse((q[i][0] * 1e3, q[i][1] * 1e3), 2 * ea * 1e3, 2 * eb * 1e3,
-                                 angle=np.degrees(ang), fill=False, color=col, lw=0.8))
-    ax.plot(q[:, 0] * 1e3, q[:, 1] * 1e3, "k.-", ms=2, lw=1, label="body centre")
-    ax.set_xlabel("x (mm, from the wall)")
-    ax.set_ylabel("y (mm)")
+                    color=color, lw=lw, alpha=alpha, solid_capstyle="round")
+        if body:
+            for name, ea, eb in ellipses:
+                ang = q[i][2] if name == decl.base.name else 0.0
+                ax.add_patch(Ellipse((q[i][0] * 1e3, q[i][1] * 1e3), 2 * ea * 1e3,
+                                     2 * eb * 1e3, angle=np.degrees(ang), fill=False,
+                                     color=color, lw=lw * 0.8, alpha=alpha))
+
+    for i in range(0, len(q), every):
+        draw(i, "0.6", 0.6, 0.35, body=False)
+    keys = _key_poses(sol, phases)
+    for _, i in keys:
+        draw(i, cmap(norm(t[i])), 2.0, 1.0)
+    flight = np.array([("flight" in str(sol.arrays["phase_names"][k]))
+                       if "phase_names" in sol.arrays else False for k in ph])
+    if phases is not None:
+        flight = np.array([not phases[k].contacts for k in ph])
+    xy = q[:, :2] * 1e3
+    segs = np.stack([xy[:-1], xy[1:]], axis=1)
+    styles = ["--" if flight[k] and flight[k + 1] else "-" for k in range(len(segs))]
+    lc = LineCollection(segs, cmap=cmap, norm=norm, linewidths=2.2, linestyles=styles)
+    lc.set_array(0.5 * (t[:-1] + t[1:]))
+    ax.add_collection(lc)
+    ax.axvline(0.0, color="saddlebrown", lw=4)
+    ax.autoscale_view()
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    xl = x1 + 0.06 * (x1 - x0)
+    ys = _spread([xy[i, 1] for _, i in keys], gap=0.05 * (y1 - y0))
+    for (label, i), yl in zip(keys, ys):
+        ax.annotate(f"{label}\n{t[i]:.0f} ms", xy=(xy[i, 0], xy[i, 1]), xytext=(xl, yl),
+                    fontsize=8, va="center", ha="left",
+                    arrowprops=dict(arrowstyle="-", color="0.4", lw=0.6))
+    ax.set_xlim(x0 - 0.05 * (x1 - x0), x1 + 0.45 * (x1 - x0))
+    ax.text(0.02, 0.99, "wall", transform=ax.transAxes, color="saddlebrown", fontsize=8,
+            va="top")
+    ax.plot([], [], "k-", lw=2, label="body centre, stance")
+    ax.plot([], [], "k--", lw=2, label="body centre, flight")
+    ax.plot([], [], "-", color="0.6", lw=0.8, label=f"pose every {every} nodes")
+    cb = fig.colorbar(lc, ax=ax, shrink=0.7, pad=0.02)
+    cb.set_label("time (ms)")
+    ax.set_xlabel("x, away from the wall (mm)")
+    ax.set_ylabel("y, up the wall (mm)")
     ax.set_aspect("equal")
     ax.legend(loc="lower right", fontsize=8)
-    ax.set_title(f"{model.name}: stride (CoT {sol.summary.get('cot', np.nan):.2f})")
+    cot = sol.summary.get("cot", np.nan)
+    ax.set_title(f"{model.name}: one stride ({sol.summary.get('status', '')}, "
+                 f"CoT {cot:.2f})" if isinstance(cot, (int, float)) else model.name,
+                 fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
 
 
 def energy_work(model: Model, sol: Solution, phases, path: Path) -> Path:
+    """Kinetic energy, potential energy gained and the cumulative positive-and-negative
+    actuator work |tau qd| per joint (trapezoid on the nodes) against time, flight shaded."""
+    from climbopt.labels import joint_label
+
     t, q, qd = sol.arrays["t"], sol.arrays["q"], sol.arrays["qd"]
     tau, t_seg = sol.arrays["tau"], sol.arrays["t_seg"]
     act = list(model.sym.act_index)
@@ -68,72 +148,132 @@ def energy_work(model: Model, sol: Solution, phases, path: Path) -> Path:
     W = np.vstack([np.zeros(len(act)),
                    np.cumsum(0.5 * (pw[1:] + pw[:-1]) * dt[:, None], axis=0)])
     fig, ax = plt.subplots(figsize=(7, 4))
-    for a, b in _flight_spans(sol, phases):
-        ax.axvspan(a * 1e3, b * 1e3, color="0.9", label="flight")
-    ax.plot(t * 1e3, T * 1e3, label="kinetic")
-    ax.plot(t * 1e3, V * 1e3, label="potential gained")
+    for n, (a, b) in enumerate(_flight_spans(sol, phases)):
+        ax.axvspan(a * 1e3, b * 1e3, color="0.9", label="flight" if n == 0 else None)
+    ax.plot(t * 1e3, T * 1e3, color="tab:blue", label="kinetic energy")
+    ax.plot(t * 1e3, V * 1e3, color="tab:green", label="potential energy gained")
+    styles = ["--", "-.", ":", (0, (5, 1, 1, 1, 1, 1))]
     for i, name in enumerate(model.actuated):
-        ax.plot(t * 1e3, W[:, i] * 1e3, "--", label=f"work {name}")
-    ax.plot(t * 1e3, W.sum(axis=1) * 1e3, "k-", lw=1.5, label="work, total")
-    ax.set_xlabel("t (ms)")
+        ax.plot(t * 1e3, W[:, i] * 1e3, ls=styles[i % len(styles)], color=f"C{i + 3}",
+                label=f"work, {joint_label(name)}")
+    ax.plot(t * 1e3, W.sum(axis=1) * 1e3, "k-", lw=1.5, label="work, all joints")
+    ax.set_xlabel("time (ms)")
     ax.set_ylabel("energy (mJ)")
-    ax.legend(fontsize=7, ncol=2)
-    ax.set_title("energies and work per actuator (nodes; |tau qd| trapezoid)")
+    ax.legend(fontsize=8, ncol=2, loc="upper left")
+    ax.set_title("energies and cumulative actuator work |tau qd|", fontsize=10)
+    ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
 
 
-def trajectory_overlay(solutions: dict[str, Solution], path: Path) -> Path:
-    """Body paths of several solutions (compare, sweeps)."""
-    fig, ax = plt.subplots(figsize=(4.5, 6))
-    for label, sol in solutions.items():
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+_LINES = ("-", "--", "-.", ":")
+
+
+def trajectory_overlay(solutions: dict[str, Solution], path: Path,
+                       title: str | None = None) -> Path:
+    """Body paths of several solutions (compare, the report), each with its own line style and
+    marker so that coincident paths stay visible; an empty dict gives a figure that says so."""
+    fig, ax = plt.subplots(figsize=(5, 6.5))
+    n = max(len(solutions), 1)
+    for j, (label, sol) in enumerate(solutions.items()):
         q = sol.arrays["q"]
-        ax.plot(q[:, 0] * 1e3, q[:, 1] * 1e3, ".-", ms=2, label=label)
-    ax.axvline(0.0, color="saddlebrown", lw=3)
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
-    ax.legend(fontsize=7)
+        ax.plot(q[:, 0] * 1e3, q[:, 1] * 1e3, ls=_LINES[j % len(_LINES)],
+                marker=_MARKERS[j % len(_MARKERS)], ms=7 - 4 * j / n, mfc="none",
+                lw=2.4 - 1.6 * j / n, markevery=(j, max(len(q) // 12, 1)), label=label)
+    if not solutions:
+        ax.text(0.5, 0.5, "no solution to draw", transform=ax.transAxes, ha="center")
+    ax.axvline(0.0, color="saddlebrown", lw=4)
+    ax.set_xlabel("x, away from the wall (mm)")
+    ax.set_ylabel("y, up the wall (mm)")
+    ax.set_aspect("equal", adjustable="datalim")
+    if solutions:
+        ax.legend(fontsize=8, loc="best")
+    ax.set_title(title or "body paths", fontsize=10)
+    ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
+
+
+def _param_unit(spec, key: str) -> str | None:
+    if not key.startswith("morphology.params."):
+        return None
+    from climbopt.plugin.registry import registry
+
+    cls = registry().get("morphology", spec.morphology.name)
+    p = getattr(cls, "params", {}).get(key.rsplit(".", 1)[-1])
+    return getattr(p, "unit", None)
 
 
 def sweep_plot(plan, rows, path: Path) -> Path:
-    """The swept metric against the first axis, one line per combination of the other axes;
-    points that did not end optimal are marked (x) on the axis with their status. For a sweep
-    of task.jump_height the ballistic limit g dt^2 / 2 (eq. 1-2) is drawn."""
+    """The swept metric against the first axis (words and units on both axes; a log axis
+    where the values span decades), one line per combination of the other axes; points that
+    did not end optimal have no value: they are drawn as red crosses in a strip below the
+    curves, with their status in the legend. For a sweep of task.jump_height the ballistic
+    limit g dt^2 / 2 (eq. 1-2) is drawn."""
+    from climbopt.labels import axis_label, metric_label, spans_decades
+
     axes = list(plan.axes)
     first, metric = axes[0], plan.metric
-    fig, ax = plt.subplots(figsize=(6, 4))
+    spec0 = plan.points[0].spec
+    xlabel, fx = axis_label(first, _param_unit(spec0, first))
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
     groups: dict[str, list] = {}
     for r in rows:
-        label = ", ".join(f"{k}={r[k]}" for k in axes[1:]) or metric
+        label = ", ".join(f"{axis_label(k)[0]} = {_scaled(r[k], axis_label(k)[1])}"
+                          for k in axes[1:]) or metric_label(metric)
         groups.setdefault(label, []).append(r)
     numeric = all(isinstance(r[first], (int, float)) for r in rows)
-    for label, rs in groups.items():
-        ok = [r for r in rs if r["status"] == "optimal" and isinstance(r.get(metric), float)]
-        xs = [r[first] if numeric else str(r[first]) for r in ok]
-        ax.plot(xs, [r[metric] for r in ok], "o-", ms=4, label=label)
+
+    def xv(r):
+        return r[first] * fx if numeric else str(r[first])
+
+    for j, (label, rs) in enumerate(groups.items()):
+        ok = [r for r in rs if r["status"] == "optimal"
+              and isinstance(r.get(metric), (int, float))]
+        ax.plot([xv(r) for r in ok], [r[metric] for r in ok], ls=_LINES[j % len(_LINES)],
+                marker=_MARKERS[j % len(_MARKERS)], ms=5, label=label)
     bad = [r for r in rows if r["status"] != "optimal"]
-    if bad:
-        ax.plot([r[first] if numeric else str(r[first]) for r in bad], [0.0] * len(bad), "rx",
-                ms=8, label="not optimal (" + ", ".join(sorted({r["status"] for r in bad}))
-                + ")")
+    if numeric and spans_decades([r[first] for r in rows]):
+        ax.set_xscale("log")
+    vals = [r[metric] for r in rows if r["status"] == "optimal"
+            and isinstance(r.get(metric), (int, float))]
+    log_y = spans_decades(vals)
+    if log_y:
+        ax.set_yscale("log")
+    if bad:  # their own strip under the axes: a status, no value
+        strip = ax.inset_axes([0.0, -0.16, 1.0, 0.09], sharex=ax)
+        strip.plot([xv(r) for r in bad], [0.0] * len(bad), "x", color="tab:red", ms=8, mew=2)
+        strip.set_yticks([])
+        strip.set_ylim(-1, 1)
+        strip.set_ylabel("no\nsolution", rotation=0, ha="right", va="center", fontsize=8)
+        strip.tick_params(labelbottom=True)
+        ax.tick_params(labelbottom=False)
+        ax.plot([], [], "x", color="tab:red", ms=8, mew=2,
+                label="no solution (" + ", ".join(sorted({r["status"] for r in bad})) + ")")
+        label_axis = strip
+    else:
+        label_axis = ax
     if first == "task.jump_height" and "task.stride_time" not in axes:
-        spec = plan.points[0].spec
-        dt = spec.task.stride_time
+        dt = spec0.task.stride_time
         from climbopt.problem.resolve import resolve
 
-        g = resolve(spec).model.params["g"]
-        ax.axvline(g * dt**2 / 2, color="k", ls="--", lw=1,
-                   label=f"ballistic limit g dt^2/2 = {g * dt**2 / 2 * 1e3:.1f} mm")
-    ax.set_xlabel(first)
-    ax.set_ylabel(metric)
-    ax.legend(fontsize=7)
+        g = resolve(spec0).model.params.get("g", 9.81)
+        ax.axvline(g * dt**2 / 2 * fx, color="k", ls="--", lw=1,
+                   label=f"ballistic limit g dt\u00b2/2 = {g * dt**2 / 2 * 1e3:.1f} mm")
+    label_axis.set_xlabel(xlabel)
+    ax.set_ylabel(metric_label(metric))
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
+
+
+def _scaled(v, f: float):
+    return f"{v * f:g}" if isinstance(v, (int, float)) else str(v)

@@ -95,6 +95,13 @@ class Transcription(ABC):
         return the record of what was declared (climbopt.nlp.stages)."""
 
 
+#: the solve-options key of a progress callable: a backend whose ``reports_progress`` is true
+#: calls ``options[ON_ITERATION](info)`` once per iteration with a dict of ``iteration``,
+#: ``objective`` (NLP units), ``infeasibility`` (max constraint violation) and ``elapsed`` (s),
+#: and never passes the key on to its solver
+ON_ITERATION = "on_iteration"
+
+
 class Backend(ABC):
     """The verbs every transcription and objective talks to a backend through (and nothing
     else, so that every transcription runs on every backend): ``parameter``, ``variable``,
@@ -131,6 +138,16 @@ class Backend(ABC):
         """Raise a SpecError (naming the backend's own field) if this backend, with
         ``options``, cannot solve what ``transcription`` declares; spec validation calls it.
         Default: every transcription."""
+        return None
+
+    #: whether ``solve`` honours ``options[ON_ITERATION]`` (a progress callable); the core
+    #: passes that key only to backends that say so
+    reports_progress: ClassVar[bool] = False
+
+    @classmethod
+    def unavailable(cls, options: Any = None) -> str | None:
+        """Why this backend cannot solve on this machine (what is missing and the command that
+        installs it), or None when it can. ``compare`` skips such a backend; default: None."""
         return None
 
     def bind_structure(self, structure: StageStructure) -> None:

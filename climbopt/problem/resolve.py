@@ -58,6 +58,12 @@ def resolve(spec: Spec) -> Resolved:
         return _MEMO[key]
     mcls = reg.get("morphology", spec.morphology.name)
     morph = mcls(spec.morphology.options)
+    info = reg.info("morphology", spec.morphology.name)
+    who = f"morphology plugin {spec.morphology.name!r} (package {info.package})"
+    if "g" not in (getattr(mcls, "params", None) or {}):
+        raise SpecError("morphology.params", f"{who} declares no parameter 'g' (gravity, "
+                        f"m/s^2), which the energies need; its params: "
+                        f"{', '.join(getattr(mcls, 'params', None) or {}) or 'none'}")
     try:
         model = Model(morph, spec.morphology.params)
         if spec.morphology.pose is None:  # the start pose must exist: nothing solved otherwise
@@ -65,7 +71,11 @@ def resolve(spec: Spec) -> Resolved:
     except (ValueError, NotImplementedError) as exc:
         if isinstance(exc, SpecError):
             raise
-        raise SpecError("morphology", str(exc)) from None
+        raise SpecError("morphology", f"{who}: {exc}") from None
+    except KeyError as exc:  # a parameter the declaration uses but params does not list
+        raise SpecError("morphology.params", f"{who} uses parameter {exc.args[0]!r}, which "
+                        f"its params do not declare (declared: "
+                        f"{', '.join(mcls.params) or 'none'})") from None
     pose = spec.morphology.pose
     if pose is not None and len(pose) != model.n:
         raise SpecError("morphology.pose", f"must list {model.n} numbers (q = "

@@ -66,8 +66,12 @@ def _write_summary(folder: Path, summary: dict[str, Any]) -> None:
 
 def run(spec: Spec, out: Path | None = None, track: bool = True,
         solver_options: dict[str, Any] | None = None, warm_start: Any = None,
-        parent_run_id: str | None = None, figures: bool = True) -> tuple[Solution, Path]:
-    """Solve ``spec``; returns the solution and its run folder (written in every case)."""
+        parent_run_id: str | None = None, figures: bool = True, progress: Any = None,
+        run_name: str | None = None) -> tuple[Solution, Path]:
+    """Solve ``spec``; returns the solution and its run folder (written in every case).
+
+    ``progress``: a callable given each solver iteration (``ON_ITERATION``, for backends that
+    report progress); ``run_name``: the MLflow run's name (default: the folder's)."""
     from climbopt.runs.problem import Problem
 
     folder = check_out(Path(out) if out is not None else default_out(spec))
@@ -77,9 +81,10 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
     if track:
         from climbopt.tracking.store import BackgroundRun
 
-        tracked = BackgroundRun(spec.experiment.name, run_name=folder.name,
+        tracked = BackgroundRun(spec.experiment.name, run_name=run_name or folder.name,
                                 parent_run_id=parent_run_id,
-                                tags={"climbopt.spec_hash": spec.hash()})
+                                tags={"climbopt.spec_hash": spec.hash(),
+                                      "climbopt.folder": str(folder)})
     folder.mkdir(parents=True, exist_ok=True)
     sol = None
     problem = None
@@ -90,6 +95,10 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
 
             warm_start = warm_start_from(Solution.load(spec.initial_guess.from_run), problem)
         opts = {"output_file": folder / "ipopt.log", **(solver_options or {})}
+        if progress is not None and problem.resolved.backend_cls.reports_progress:
+            from climbopt.plugin.interfaces import ON_ITERATION
+
+            opts[ON_ITERATION] = progress
         sol = problem.solve(opts, warm_start=warm_start)
         sol.summary.update(base)
         _verify_and_save(problem, sol, folder, figures)
@@ -132,7 +141,7 @@ def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool) -> Non
     if figures:
         from climbopt import plots
 
-        plots.stick_figure(model, sol, folder / "trajectory.png")
+        plots.stick_figure(model, sol, folder / "trajectory.png", phases=phases)
         plots.energy_work(model, sol, phases, folder / "energy_work.png")
 
 

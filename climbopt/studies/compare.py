@@ -10,8 +10,12 @@ Cross-check (CONVENTIONS, testing rules): for every transcription solved on two 
 backend is warm-started from the other's solution (primal and multipliers: the backends declare
 the same NLP in the same order) and the CoT must agree to a relative 1e-6; the cold solves are
 reported beside them. Results: ``DIR/compare.csv`` (one row per pair), ``DIR/cross_check.csv``,
-``DIR/trajectories.png`` (body paths overlaid). Exit codes: 0 when every pair ended with a
-status (infeasible is a result), 3 if any is failed or killed, 2 bad input.
+``DIR/trajectories.png`` (body paths overlaid), all three written in every case:
+``cross_check.csv`` says why a transcription has no cross-check, and a pair that did not end
+optimal has no CoT (an empty cell, not 0). A backend that cannot solve on this machine
+(``Backend.unavailable``, e.g. pyomo without cyipopt's PyNumero) is skipped, its pairs recorded
+as ``skipped`` and its install command printed. Exit codes: 0 when every pair that ran ended
+with a status (infeasible is a result), 3 if any is failed or killed, 2 bad input.
 """
 
 from __future__ import annotations
@@ -62,10 +66,35 @@ def pair_specs(spec_path, transcriptions, backends, overrides=()) -> dict[tuple[
     return out
 
 
+XCHECK_COLUMNS = ["transcription", "backend", "warm_from", "status", "cot_warm", "cot_source",
+                  "cot_cold", "rel_diff", "agree_1e-6", "iterations", "seconds", "note"]
+#: figures that are only values of a solution: left empty for a pair that did not end optimal
+SOLUTION_ONLY = ("cot", "objective", "peak_power", "peak_power_resim", "resim_error_m",
+                 "resim_error_rad", "resim_error_rate")
+
+
+def unavailable_backends(backends, specs: dict[tuple[str, str], Spec]) -> dict[str, str]:
+    """{backend: why it cannot solve here (with its install command)} for the named ones."""
+    from climbopt.plugin.registry import registry
+
+    out = {}
+    for b in backends:
+        spec = next((s for (_, bb), s in specs.items() if bb == b), None)
+        if spec is None:
+            continue
+        why = registry().get("backend", b).unavailable(spec.backend.options)
+        if why:
+            out[b] = why
+    return out
+
+
 def _row(t: str, b: str, s: dict[str, Any], folder: Path) -> dict[str, Any]:
     row = {"transcription": t, "backend": b}
     for k in COLUMNS[2:]:
         row[k] = s.get(k)
+    if s.get("status") != "optimal":  # not a solution: no CoT rather than a number
+        for k in SOLUTION_ONLY:
+            row[k] = None
     for k, v in (s.get("work_fraction") or {}).items():
         row[f"work_fraction.{k}"] = v
     row["folder"] = str(folder)
@@ -106,13 +135,30 @@ def compare(spec_path, transcriptions=DEFAULT_TRANSCRIPTIONS, backends=DEFAULT_B
                             tags={"climbopt.kind": "compare"})
     rows, sols = [], {}
     status = "FINISHED"
+    from climbopt.runs.explain import install_hint, why
+
+    missing = unavailable_backends(backends, specs)
+    for b, reason in missing.items():
+        hint = install_hint(reason)
+        echo(f"skipped       backend {b!r} is not installed here: "
+             f"{reason.partition('Install')[0].strip().rstrip(';')}")
+        if hint:
+            echo(f"install       {hint}")
     try:
         for (t, b), spec in specs.items():
+            if b in missing:
+                rows.append({"transcription": t, "backend": b, "status": "skipped",
+                             "success": False, "return_status": "not installed",
+                             **{k: None for k in COLUMNS[5:]}, "folder": "",
+                             "message": missing[b]})
+                continue
             echo(f"-- {t} x {b}")
             sol, run_folder = run(spec, out=folder / f"{t}-{b}", track=track,
                                   parent_run_id=parent.run_id if parent else None,
-                                  figures=figures)
+                                  figures=figures, run_name=f"{t} x {b}")
             rows.append(_row(t, b, sol.summary, run_folder))
+            for line in why(sol.summary, run_folder):
+                echo(f"   {line}")
             sols[(t, b)] = sol
         xrows = []
         if cross_check:
@@ -134,14 +180,22 @@ def compare(spec_path, transcriptions=DEFAULT_TRANSCRIPTIONS, backends=DEFAULT_B
                                 "rel_diff": rel, "agree_1e-6": rel <= XCHECK_RTOL,
                                 "iterations": s["iterations"],
                                 "seconds": time.perf_counter() - t0})
+            for t in transcriptions:  # say why a transcription has no cross-check
+                solved = [b for b in backends if sols.get((t, b)) is not None
+                          and sols[(t, b)].summary.get("status") == "optimal"]
+                if len(solved) < 2 and len(backends) > 1:
+                    xrows.append({"transcription": t, "backend": ",".join(backends),
+                                  "status": "not run",
+                                  "note": f"needs two backends that solved {t} to optimal; "
+                                  f"had {', '.join(solved) or 'none'}"})
         _write_csv(folder / "compare.csv", rows)
-        if xrows:
-            _write_csv(folder / "cross_check.csv", xrows)
+        _write_csv(folder / "cross_check.csv", xrows, XCHECK_COLUMNS)
         ok = {f"{t} x {b}": s for (t, b), s in sols.items()
               if s.arrays.get("q") is not None and len(s.arrays.get("q", [])) > 0}
-        if ok:
-            plots.trajectory_overlay(ok, folder / "trajectories.png")
+        plots.trajectory_overlay(ok, folder / "trajectories.png",
+                                 title=f"body paths: {Path(spec_path).name}")
         _print(rows, xrows, echo)
+        # a skipped pair (backend not installed) is said on the console; not a failure
         bad = any(r["status"] in ("failed", "killed", None) for r in rows)
         code = 3 if bad else 0
         if parent:
@@ -172,8 +226,8 @@ def compare(spec_path, transcriptions=DEFAULT_TRANSCRIPTIONS, backends=DEFAULT_B
     return {"rows": rows, "cross_check": xrows, "folder": folder, "exit_code": code}
 
 
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    keys: list[str] = []
+def _write_csv(path: Path, rows: list[dict[str, Any]], columns=()) -> None:
+    keys: list[str] = list(columns)
     for r in rows:
         for k in r:
             if k not in keys:
@@ -186,6 +240,8 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 
 def _fmt(v, f="{:.4g}"):
+    if v is None:
+        return "-"
     return f.format(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
 
 
@@ -199,6 +255,9 @@ def _print(rows, xrows, echo) -> None:
              f"{_fmt(r['n_variables']):>7}{_fmt(r['n_constraints']):>7}"
              f"{_fmt(r['max_violation'], '{:.1e}'):>9}{_fmt(r['resim_error_m'], '{:.2e}'):>10}")
     for x in xrows:
+        if x.get("status") == "not run":
+            echo(f"cross-check {x['transcription']}: not run ({x['note']})")
+            continue
         echo(f"cross-check {x['transcription']} on {x['backend']} warm from {x['warm_from']}: "
              f"CoT {x['cot_warm']:.10g} vs {x['cot_source']:.10g} (rel {x['rel_diff']:.1e}, "
              f"{x['iterations']} iterations; cold {x['cot_cold']:.6g})")

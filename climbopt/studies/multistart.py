@@ -102,7 +102,7 @@ def parse_guesses(text: str) -> list[str]:
 
 
 def run_multistart(spec, guesses_text: str, out=None, track: bool = True,
-                   figures: bool = True):
+                   figures: bool = True, progress=None, run_name: str | None = None):
     """``climbopt run --multistart``: every guess solved (in ``<run>/multistart``), then the run
     itself, through the one run path, warm-started from the best optimum (cold from the spec's
     own strategy if no guess reached one). In MLflow the run has one child per guess and
@@ -116,7 +116,8 @@ def run_multistart(spec, guesses_text: str, out=None, track: bool = True,
     if best is not None:
         warm = str((folder / "multistart" / rows[best]["folder"]).resolve())
         final = replace(spec, initial_guess=replace(spec.initial_guess, from_run=warm))
-    sol, folder = run(final, out=folder, track=track, figures=figures)
+    sol, folder = run(final, out=folder, track=track, figures=figures, progress=progress,
+                      run_name=run_name)
     sol.summary["multistart"] = [{k: r[k] for k in ("guess", "status", "cot", "iterations",
                                                     "best")} for r in rows]
     sol.save(folder)
@@ -128,7 +129,8 @@ def run_multistart(spec, guesses_text: str, out=None, track: bool = True,
             gf = folder / "multistart" / r["folder"]
             f = gf / "summary.json"
             s = json.loads(f.read_text()) if f.exists() else {"status": r["status"]}
-            child = TrackedRun(spec.experiment.name, run_name=f"{folder.name}/{r['folder']}",
+            child = TrackedRun(spec.experiment.name,
+                               run_name=f"{run_name or folder.name}: guess={r['guess']}",
                                parent_run_id=parent, tags={"climbopt.nlp.guess": r["guess"]})
             log_summary(child, s, gf, s.get("status", "failed"))
     return sol, folder
@@ -138,3 +140,23 @@ def _cores() -> int:
     from climbopt.studies.executor import default_workers
 
     return default_workers()
+
+
+def table(rows: list[dict[str, Any]], folder: Path | None = None) -> list[str]:
+    """The per-guess table ``climbopt run --multistart`` prints (best marked *), with why
+    each non-optimal guess ended as it did."""
+    from climbopt.runs.explain import why
+
+    out = [f"{'guess':<12}{'status':<16}{'CoT':>10}{'iter':>6}{'solve s':>9}"]
+    for r in rows:
+        cot = r.get("cot") if r.get("status") == "optimal" else None
+        cs = f"{cot:10.4g}" if isinstance(cot, (int, float)) else f"{'':>10}"
+        it, sec = r.get("iterations", ""), r.get("solve_seconds", "")
+        ss = f"{sec:9.2f}" if isinstance(sec, (int, float)) else f"{sec!s:>9}"
+        out.append(f"{r['guess']:<12}{r.get('status')!s:<16}{cs}{it!s:>6}{ss}"
+                   + ("  * best" if r.get("best") else ""))
+        if r.get("status") != "optimal" and folder is not None:
+            f = Path(folder) / r["folder"] / "summary.json"
+            s = json.loads(f.read_text()) if f.is_file() else r
+            out += ["  " + w for w in why(s, Path(folder) / r["folder"])]
+    return out

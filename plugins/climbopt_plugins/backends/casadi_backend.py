@@ -34,7 +34,7 @@ from climbopt import hookimpl
 from climbopt.errors import SpecError
 from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import StageStructure
-from climbopt.plugin.interfaces import Backend
+from climbopt.plugin.interfaces import ON_ITERATION, Backend
 from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt_plugins.backends.ipopt import WARM_START, from_ipopt
 
@@ -97,9 +97,56 @@ def _np(v) -> np.ndarray:
     return v.full().ravel() if hasattr(v, "full") else np.asarray(v, float).ravel()
 
 
+class _Progress(ca.Callback):
+    """nlpsol's ``iteration_callback``: calls ``fn(info)`` once per IPOPT iteration with the
+    iteration, objective, max constraint violation and elapsed seconds."""
+
+    def __init__(self, fn, nx, ng, lbg, ubg):
+        ca.Callback.__init__(self)
+        self.fn, self.nx, self.ng, self.lbg, self.ubg = fn, nx, ng, lbg, ubg
+        self.k, self.t0 = 0, time.perf_counter()
+        self.construct("climbopt_progress", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = ca.nlpsol_out(i)
+        if n == "f":
+            return ca.Sparsity.scalar()
+        if n in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if n in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        a = dict(zip(ca.nlpsol_out(), arg))
+        g = np.asarray(a["g"], float).ravel()
+        viol = float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0))
+        try:
+            self.fn({"iteration": self.k, "objective": float(a["f"]),
+                     "infeasibility": max(viol, 0.0),
+                     "elapsed": time.perf_counter() - self.t0})
+        except Exception:  # noqa: BLE001 - progress must never end a solve
+            pass
+        self.k += 1
+        return [0]
+
+
 class CasadiBackend(Backend):
     name = "casadi"
     Options = CasadiOptions
+    reports_progress = True  # IPOPT's iterations through nlpsol's iteration_callback
 
     #: transcriptions fatrop has been run with here (docs/fatrop.md): multiple shooting's
     #: stage-wise NLP did not finish on the small fixture in 7 minutes
@@ -193,6 +240,8 @@ class CasadiBackend(Backend):
         return opts
 
     def solve(self, options=None, warm_start=None):
+        options = dict(options or {})
+        on_iteration = options.pop(ON_ITERATION, None)
         if self.options.solver == "fatrop":
             from climbopt_plugins.backends import fatrop_stages
 
@@ -214,6 +263,9 @@ class CasadiBackend(Backend):
                     opts.setdefault(f"ipopt.{k}", v)
         t_build = time.perf_counter()
         info: dict[str, Any] = {"derivatives": self.options.derivatives}
+        if on_iteration is not None:
+            progress = _Progress(on_iteration, x.numel(), g.numel(), flat.lbg, flat.ubg)
+            opts["iteration_callback"] = progress
         if "ipopt.hessian_approximation" in opts:
             info["derivatives"] = "quasi-newton"
             solver = ca.nlpsol("climbopt", "ipopt", nlp, opts)

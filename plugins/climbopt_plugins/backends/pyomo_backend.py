@@ -35,7 +35,7 @@ import numpy as np
 
 from climbopt import hookimpl
 from climbopt.nlp.result import BackendResult
-from climbopt.plugin.interfaces import Backend
+from climbopt.plugin.interfaces import ON_ITERATION, Backend
 from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt_plugins.backends.ipopt import WARM_START, from_ipopt
 from climbopt_plugins.backends.pyomo_expr import PVec, algebra, entries, is_num, pyo
@@ -171,6 +171,7 @@ class PyomoBackend(Backend):
     # -- solve ------------------------------------------------------------------------------------
     def _ipopt_options(self, options):
         user = {**DEFAULT_IPOPT, **dict(self.options.options), **dict(options or {})}
+        user.pop(ON_ITERATION, None)  # progress is not reported through pyomo
         out = {}
         for k, v in user.items():
             if "." in k:  # casadi-style "ipopt.tol"; nlpsol-only keys are dropped
@@ -183,6 +184,19 @@ class PyomoBackend(Backend):
             out.setdefault("file_print_level", out.get("print_level", 5))
             out["print_level"] = 0
         return out
+
+    @classmethod
+    def unavailable(cls, options=None):
+        choice = getattr(options, "interface", "auto")
+        if choice in ("auto", "cyipopt"):
+            problem = cyipopt_problem()
+            if problem is None:
+                return None
+            if choice == "cyipopt":
+                return f"{problem}; {INSTALL}"
+        if shutil.which("ipopt"):
+            return None
+        return INSTALL
 
     def _which(self):
         choice = self.options.interface
