@@ -69,7 +69,12 @@ def build_parser() -> argparse.ArgumentParser:
     from climbopt.studies.compare import add_parser as _compare
 
     _compare(sub)
-    v = sub.add_parser("validate", help="validate a spec and print it resolved")
+    from climbopt.animate import add_parser as _animate
+    from climbopt.runs.export import add_parser as _export
+
+    _export(sub)
+    _animate(sub)
+    v = sub.add_parser("validate", help="validate a spec and print it resolved (TOML)")
     _spec_args(v)
     try:
         from climbopt.birds.cli import add_parser as _birds
@@ -127,6 +132,14 @@ def main(argv=None) -> int:
             return main_compare(args)
         if args.command == "run":
             return _run(args)
+        if args.command == "export":
+            from climbopt.runs.export import main_export
+
+            return main_export(args)
+        if args.command == "animate":
+            from climbopt.animate import main_animate
+
+            return main_animate(args)
         if args.command == "sweep":
             return _sweep(args)
         if args.command == "report":
