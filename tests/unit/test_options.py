@@ -75,8 +75,8 @@ def test_unknown_key_names_the_field_and_lists_the_allowed_ones():
     ("mode", "slow", "'fast', 'exact'"),
     ("name", 3, "string"),
     ("flag", 1, "true or false"),
-    ("limit", "none", "float or none"),
-    ("either", 1.5, "int or str"),
+    ("limit", "none", "a number or none"),
+    ("either", 1.5, "an integer or a string"),
     ("table", [1.0], "table"),
     ("items", 3, "list"),
 ])

@@ -187,6 +187,9 @@ class PyomoBackend(Backend):
 
     @classmethod
     def unavailable(cls, options=None):
+        from climbopt_plugins.backends.pyomo_setup import ensure_env
+
+        ensure_env()  # PYOMO_CONFIG_DIR before pyomo is imported, as a solve sets it
         choice = getattr(options, "interface", "auto")
         if choice in ("auto", "cyipopt"):
             problem = cyipopt_problem()
