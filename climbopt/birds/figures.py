@@ -122,31 +122,45 @@ def jump_figure(jumps: list[Jump], path: Path) -> Path:
 
 
 def forces_figure(jumps: list[Jump], forces: list[NetForces], path: Path) -> Path:
-    fig, axs = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    """Net and surface force (in body weights) and net torque against relative time. Within half
+    a Savitzky-Golay window of either end the accelerations come from the filter's edge fit
+    (flat, not measured): those frames are drawn thin and dotted."""
+    fig, axs = plt.subplots(3, 1, figsize=(7.5, 8), sharex=True)
     for j, f in zip(jumps, forces):
         mg = f.body.mass * G
         u = j.t_rel
-        axs[0].plot(u, f.f_net[:, 1] / mg, label=j.name)
-        axs[1].plot(u, f.f_surface[:, 1] / mg, label=j.name)
-        axs[1].plot(u, f.f_surface[:, 0] / mg, "--", color=axs[1].lines[-1].get_color())
-        axs[2].plot(u, f.torque_net * 1e3, label=j.name)
+        h = max(int(getattr(j, "sg_window", 1)) // 2, 0)
+        mid = slice(h, len(u) - h) if len(u) > 2 * h + 1 else slice(0, len(u))
+        series = ((0, f.f_net[:, 1] / mg, "-"), (1, f.f_surface[:, 1] / mg, "-"),
+                  (1, f.f_surface[:, 0] / mg, "--"), (2, f.torque_net * 1e3, "-"))
+        color = None
+        for k, y, ls in series:
+            line, = axs[k].plot(u[mid], y[mid], ls=ls, color=color,
+                                label=j.name if (k, ls) == (0, "-") else None)
+            color = line.get_color()
+            for edge in (slice(0, h + 1), slice(len(u) - h - 1, len(u))):
+                if h:
+                    axs[k].plot(u[edge], y[edge], ":", color=color, lw=0.8, alpha=0.7)
         fl = np.flatnonzero(f.contact == 0)
         if len(fl):  # from the first frame without contact to the first with contact again
             for ax in axs:
                 ax.axvspan(u[fl[0]], u[min(fl[-1] + 1, len(u) - 1)], color="0.85", alpha=0.3,
                            lw=0)
     axs[0].axhline(-1.0, color="k", lw=0.6, ls=":")
-    axs[0].set_ylabel("net Fy / (m g)")
-    axs[1].set_ylabel("surface F / (m g)\n(y solid, x dashed)", fontsize=8)
+    axs[0].set_ylabel("net vertical force\n(body weights)")
+    axs[1].set_ylabel("surface force (body weights)\nvertical solid, horizontal dashed")
     axs[2].set_ylabel("net torque (mN m)")
-    axs[2].set_xlabel("t / dt (shaded: no contact)")
-    axs[0].legend(fontsize=6, ncol=2)
+    axs[2].set_xlabel("relative time t / dt (shaded: no contact; dotted: filter edge)")
+    handles, labels = axs[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=9,
+               frameon=False)
     for ax in axs:
         ax.grid(alpha=0.3)
     axs[0].set_title("Inverse dynamics of the body ellipsoid (Savitzky-Golay accelerations)",
-                     fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+                     fontsize=10)
+    rows = (len(labels) + 3) // 4
+    fig.tight_layout(rect=(0, 0.03 * rows + 0.02, 1, 1))
+    fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
 
