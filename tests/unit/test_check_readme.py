@@ -1,0 +1,55 @@
+"""tools/check_readme.py's comparison (no solve): figures must match, times only within a
+factor, round-off below 1e-12 is noise; the README's quoted blocks are found."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+spec = importlib.util.spec_from_file_location("check_readme", ROOT / "tools/check_readme.py")
+check = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(check)
+
+QUOTED = ["status        optimal  (Solve_Succeeded)",
+          "solve         46 iterations, 0.36 s (build 0.17 s); 2403 variables",
+          "re-simulation body 1.38e-05 m; impact 3.6e-14",
+          "saved         runs/out/nominal/<time>-<spec hash>"]
+
+
+def test_times_within_a_factor_and_round_off_are_noise():
+    fresh = ["status        optimal  (Solve_Succeeded)",
+             "solve         46 iterations, 0.71 s (build 0.09 s); 2403 variables",
+             "re-simulation body 1.38e-05 m; impact 1.1e-14",
+             "saved         /tmp/x"]
+    assert check.diff_lines(QUOTED, fresh) == []
+
+
+def test_a_changed_figure_or_slow_time_disagrees():
+    fresh = ["status        optimal  (Solve_Succeeded)",
+             "solve         47 iterations, 0.36 s (build 0.17 s); 2403 variables",
+             "re-simulation body 1.38e-05 m; impact 1.1e-14"]
+    assert len(check.diff_lines(QUOTED, fresh)) == 1
+    slow = ["status        optimal  (Solve_Succeeded)",
+            "solve         46 iterations, 3.60 s (build 0.17 s); 2403 variables",
+            "re-simulation body 1.38e-05 m; impact 1.1e-14"]
+    assert len(check.diff_lines(QUOTED, slow)) == 1
+    assert check.diff_lines(QUOTED, slow, time_factor=20) == []
+
+
+def test_readme_blocks_are_found():
+    readme = (ROOT / "README.md").read_text()
+    block = check.nominal_block(readme)
+    assert block[0].startswith("status") and any(ln.startswith("solve") for ln in block)
+    table = check.compare_table(readme)
+    assert set(table) == {"collocation x casadi", "collocation x pyomo",
+                          "multiple_shooting x casadi", "multiple_shooting x pyomo"}
+
+
+def test_compare_rows():
+    quoted = {"multiple_shooting x pyomo": ["optimal", "12.73", "69", "0.84", "3.49",
+                                            "3003 / 2706", "1.1e-4"]}
+    printed = ("multiple_shooting pyomo   optimal            12.73    77     0.74     6.82   "
+               "3003   2706  1.0e-08  1.08e-04")
+    problems = check.diff_compare(quoted, printed)
+    assert len(problems) == 1 and "iterations 69; prints 77" in problems[0]
