@@ -88,9 +88,16 @@ def test_morphology_without_g_names_the_plugin(tmp_path, capsys, monkeypatch):
         "@hookimpl\n"
         "def climbopt_morphologies():\n"
         "    return [NoG]\n")
+    from climbopt.plugin.registry import DIR_VARIABLE, reset_registry
+
     monkeypatch.setenv("CLIMBOPT_PLUGINS", "all")
-    code = main(["--plugins-dir", str(tmp_path), "validate", NOMINAL,
-                 "--set", "morphology.name=no-g"])
+    monkeypatch.setenv(DIR_VARIABLE, "")  # restored afterwards, with the registry
+    try:
+        code = main(["--plugins-dir", str(tmp_path), "validate", NOMINAL,
+                     "--set", "morphology.name=no-g"])
+    finally:
+        monkeypatch.undo()
+        reset_registry()
     err = capsys.readouterr().err
     assert code == 2
     assert "morphology plugin 'no-g'" in err and "'g'" in err
@@ -165,3 +172,34 @@ def test_compare_skips_a_backend_that_is_not_installed(tmp_path, monkeypatch, ca
     assert rows["pyomo"]["status"] == "skipped" and rows["pyomo"]["cot"] == ""
     x = list(csv.DictReader((out / "cross_check.csv").open()))
     assert x and x[0]["status"] == "not run"
+
+
+def test_multistart_prints_the_per_guess_table(tmp_path, capsys):
+    code = main(["run", NOMINAL, "--no-track", "--no-figures", "--quiet",
+                 "--out", str(tmp_path / "ms"), "--multistart", "default,hold", *SMALL])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "multistart" in out and "* best" in out
+    lines = [ln for ln in out.splitlines() if ln.strip().startswith(("default", "hold"))]
+    assert len(lines) == 2
+
+
+def test_run_name_says_what_differs():
+    from climbopt.runs.progress import run_name
+
+    assert run_name("nominal", ["phases.segments=20"]) == "nominal: segments=20"
+    assert run_name("nominal", []) == "nominal"
+
+
+def test_tracked_run_is_named_by_its_overrides(tmp_path, monkeypatch):
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    from climbopt.tracking.store import client
+
+    assert main(["run", NOMINAL, "--no-figures", "--quiet", "--out", str(tmp_path / "t"),
+                 *SMALL]) == 0
+    c = client(uri)
+    runs = c.search_runs([c.get_experiment_by_name("nominal").experiment_id])
+    assert runs[0].info.run_name == ("nominal: segments=3, jump_height=0.04, "
+                                     "stride_time=0.14")
+    assert runs[0].data.tags["climbopt.folder"] == str(tmp_path / "t")
