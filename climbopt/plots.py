@@ -42,7 +42,7 @@ def _key_poses(sol: Solution, phases=None) -> list[tuple[str, int]]:
     out.append(("end", len(q) - 1))
     keep: dict[int, str] = {}
     for label, i in out:  # one pose for two events at the same node: "apex = touch-down"
-        keep[i] = f"{keep[i]} = {label}" if i in keep else label
+        keep[i] = f"{keep[i]} =\n{label}" if i in keep else label
     return [(label, i) for i, label in keep.items()]
 
 
@@ -66,7 +66,7 @@ def stick_figure(model: Model, sol: Solution, path: Path, every: int = 3,
 
     decl = model.sym.decl
     q, t, ph = sol.arrays["q"], sol.arrays["t"] * 1e3, sol.arrays["phase"]
-    fig, ax = plt.subplots(figsize=(5.6, 7))
+    fig, ax = plt.subplots(figsize=(5.2, 8))
     cmap = plt.get_cmap("viridis")
     norm = plt.Normalize(t[0], t[-1])
     ellipses = model.ellipses()
@@ -103,18 +103,18 @@ def stick_figure(model: Model, sol: Solution, path: Path, every: int = 3,
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
     xl = x1 + 0.06 * (x1 - x0)
-    ys = _spread([xy[i, 1] for _, i in keys], gap=0.05 * (y1 - y0))
+    ys = _spread([xy[i, 1] for _, i in keys], gap=0.075 * (y1 - y0))
     for (label, i), yl in zip(keys, ys):
         ax.annotate(f"{label}\n{t[i]:.0f} ms", xy=(xy[i, 0], xy[i, 1]), xytext=(xl, yl),
                     fontsize=8, va="center", ha="left",
                     arrowprops=dict(arrowstyle="-", color="0.4", lw=0.6))
     ax.set_xlim(x0 - 0.05 * (x1 - x0), x1 + 0.45 * (x1 - x0))
-    ax.text(0.02, 0.99, "wall", transform=ax.transAxes, color="saddlebrown", fontsize=8,
-            va="top")
+    ax.text(-0.03 * (x1 - x0), y1 - 0.01 * (y1 - y0), "wall", color="saddlebrown",
+            fontsize=8, va="top", ha="right", rotation=90)
     ax.plot([], [], "k-", lw=2, label="body centre, stance")
     ax.plot([], [], "k--", lw=2, label="body centre, flight")
     ax.plot([], [], "-", color="0.6", lw=0.8, label=f"pose every {every} nodes")
-    cb = fig.colorbar(lc, ax=ax, shrink=0.7, pad=0.02)
+    cb = fig.colorbar(lc, ax=ax, orientation="horizontal", shrink=0.8, pad=0.07, aspect=30)
     cb.set_label("time (ms)")
     ax.set_xlabel("x, away from the wall (mm)")
     ax.set_ylabel("y, up the wall (mm)")
