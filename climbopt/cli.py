@@ -239,7 +239,7 @@ def _run(args) -> int:
 
             sol, folder = run_multistart(spec, args.multistart, args.out,
                                          track=not args.no_track, figures=not args.no_figures,
-                                         progress=live, run_name=name)
+                                         progress=live, run_name=name, **loud)
         else:
             sol, folder = run(spec, out=args.out, track=not args.no_track,
                               figures=not args.no_figures, progress=live, run_name=name,

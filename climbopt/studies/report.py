@@ -145,7 +145,8 @@ def _write(out, results, folders, rows, plans) -> Path:
     sols = {k: Solution.load(folders[k]) for k in ("nominal", "torque2", "tail_40", "torque2_40")
             if results[k].get("status") == "optimal"}
     if sols:
-        plots.trajectory_overlay(sols, out / "fig8_overlay.png")
+        plots.trajectory_overlay(sols, out / "fig8_overlay.png",
+                                 title="Fig. 8: body paths, CoT against CoT + tau\u00b2")
         figs.append(("fig8_overlay.png", "Fig. 8: body paths, CoT against CoT + tau^2"))
     for s in rows:
         src = out / "sweeps" / s / "sweep.png"
