@@ -1,7 +1,7 @@
 """The ``climbopt`` command line.
 
-Exit codes (CONVENTIONS.md): 0 optimal; 2 bad spec or command line (nothing solved, nothing
-written); 3 any other status (the run folder and the MLflow run are still written).
+Exit codes (README, "Statuses and exit codes"): 0 optimal; 2 bad spec or command line (nothing
+solved, nothing written); 3 any other status (the run folder and the MLflow run are still written).
 """
 
 from __future__ import annotations

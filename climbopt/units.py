@@ -1,6 +1,6 @@
 """Units: SI at every interface, a scaled unit system inside the NLP.
 
-In SI the climb's NLP stalls (PAPER-NOTES: 2000 iterations); in units of about 1 cm, 10 g and
+In SI the climb's NLP stalls (docs/paper.md: 2000 iterations); in units of about 1 cm, 10 g and
 10 ms it converges. Mechanics is unit-invariant, so the NLP is written in the scaled system by
 converting every parameter by its dimension (g becomes 9.81 * T^2 / L, and so on). A quantity of
 dimension M^a L^b T^c has SI value = scaled value * mass^a * length^b * time^c.

@@ -1,4 +1,4 @@
-"""Test-wide settings (CONVENTIONS.md, Plugins): only the built-in plugins (and the in-repo
+"""Test-wide settings (README, "Plugins"): only the built-in plugins (and the in-repo
 examples, once they exist) load, so stray plugins in the environment never change results."""
 
 from __future__ import annotations

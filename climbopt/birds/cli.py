@@ -2,7 +2,7 @@
 
 Every input (tracks, sidecars, the overlay run, the video to stabilise) is validated, and all
 results computed, before anything is written; bad input raises SpecError (exit 2, nothing
-written). Outputs (docs/birds.md): ``jumps.csv`` (one row per track, CONVENTIONS.md),
+written). Outputs (docs/birds.md): ``jumps.csv`` (one row per track, docs/birds.md),
 ``gait_average.csv``, ``tracks/NAME_kinematics.csv`` (SI series with velocities,
 accelerations and net forces), ``summary.json``, ``gait.png`` (Fig. 3),
 ``jump_height_time.png`` (Fig. 4), ``net_forces.png``, ``overlay.png`` (with ``--overlay``,

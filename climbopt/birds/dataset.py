@@ -2,7 +2,7 @@
 
 Source: "A study into the kinematic and the dynamics of tail-supported climbing in robotics and
 birds", Sec. II-A-1 (Table I, "Birds used for video analysis") and Sec. III-A (results), with the
-reading guide /work/shared/PAPER-NOTES.md ("birds (13 jumps, 8 birds)"). The bracketed numbers
+reading guide docs/paper.md ("birds (13 jumps, 8 birds)"). The bracketed numbers
 are the paper's reference numbers for the video and for the mass.
 
 Notes on Table I as printed:
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-G = 9.81  # m s^-2, PAPER-NOTES "Model decisions"
+G = 9.81  # m s^-2, docs/paper.md "Model decisions"
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ TABLE_I: tuple[BirdRow, ...] = (
     BirdRow("13", "Spotted woodpecker", 1, 400.0, (0.22, 0.23), (0.070, 0.090), "[23]", "[32]"),
 )
 
-#: Aggregates the paper reports for its 13 jumps (Sec. III-A, Fig. 3-4; PAPER-NOTES).
+#: Aggregates the paper reports for its 13 jumps (Sec. III-A, Fig. 3-4; docs/paper.md).
 REPORTED = {
     "n_jumps": 13,
     "n_birds": 8,
@@ -60,7 +60,7 @@ REPORTED = {
     # Norberg's treecreeper [6], the model's nominal task (Sec. II-D)
     "treecreeper_jump_height_m": 0.066,
     "treecreeper_jump_time_s": 0.1375,
-    "treecreeper_flight_fraction": 0.36,  # PAPER-NOTES, nominal trajectory row
+    "treecreeper_flight_fraction": 0.36,  # docs/paper.md, nominal trajectory row
 }
 
 #: Body semi-axes over the bill-tip-to-tail length: Table II's treecreeper body (a = 7 mm,

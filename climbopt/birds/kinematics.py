@@ -1,6 +1,6 @@
 """From a track in pixels to the stride in SI units (paper Sec. II-A-2, II-A-5, III-A).
 
-Coordinates (the model's, PAPER-NOTES): x is the distance gained away from the trunk, y points
+Coordinates (the model's, docs/paper.md): x is the distance gained away from the trunk, y points
 up, both relative to the first frame, so the stride starts at (0, 0); phi is the pitch of the
 body's long axis from the vertical, positive when the head turns towards the trunk
 (counterclockwise with the trunk on the left, as the paper's Fig. 3 b3 and the model's phi).

@@ -1,4 +1,4 @@
-"""The track format (CONVENTIONS.md, "Bird kinematics files"; docs/birds.md), loading,
+"""The track format (docs/birds.md; docs/birds.md), loading,
 validation and a converter from two-point tracker exports.
 
 A track is ``NAME.csv`` with the columns ``frame, x_px, y_px, phi_deg, foot_contact,

@@ -144,7 +144,7 @@ class Model:
         return self.forward_dynamics(q, qd, tau, constraints)[1]
 
     def impact(self, q, qd_minus, constraints: Sequence[str]) -> np.ndarray:
-        """qd+ = (I - M^-1 J^T (J M^-1 J^T)^-1 J) qd-, eq. 14 (corrected in PAPER-NOTES)."""
+        """qd+ = (I - M^-1 J^T (J M^-1 J^T)^-1 J) qd-, eq. 14 (corrected in docs/paper.md)."""
         M = self.mass_matrix(q)
         J = self.contact_jacobian(q, constraints)
         MiJt = np.linalg.solve(M, J.T)

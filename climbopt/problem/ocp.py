@@ -2,7 +2,7 @@
 
 Phases come from the phase sequence; transitions follow from the change of contacts:
 constraints released at the end of a phase lift off (their forces vanish, computed from the end
-state and the last segment's torque, PAPER-NOTES), constraints added at the start of a phase land
+state and the last segment's torque, docs/paper.md), constraints added at the start of a phase land
 with a plastic impact (eq. 14) at their value in the final pose. Boundary: rest in the start pose;
 rest in the start pose raised by the jump height.
 """

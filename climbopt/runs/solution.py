@@ -1,4 +1,4 @@
-"""The solution of a run and its files (CONVENTIONS.md, "Files of a run").
+"""The solution of a run and its files (README, "Files of a run").
 
 ``solution.npz`` holds plain arrays only (read back with ``allow_pickle=False``):
 schema_version, coordinates, actuated, t, q, qd, phase, t_seg, seg_phase, tau, lam, lam_names,

@@ -3,10 +3,10 @@
 Each phase is integrated from the NLP's own state at that phase's first node, with the optimal
 piecewise-constant torques, under that phase's contact dynamics (eq. 6 + 9 solved for qdd and lam
 at every step, i.e. eq. 10; eq. 7 in flight). The deviation from the NLP's nodes is reported per
-phase: body position (m, the base's x, y), body angle (rad, phi) and joint rates (rad/s, the
-stiffness PAPER-NOTES measured). The peak |tau_i qd_i| of the re-simulated motion is reported
-beside the power bound, which the NLP imposes only at its interior points. The NLP's pre-impact
-state mapped through eq. 14 is compared with its post-impact state.
+phase: body position (m, the base's x, y), body angle (rad, phi) and joint rates (rad/s, where
+the joints' stiffness shows; docs/paper.md). The peak |tau_i qd_i| of the re-simulated motion is
+reported beside the power bound, which the NLP imposes only at its interior points. The NLP's
+pre-impact state mapped through eq. 14 is compared with its post-impact state.
 
 Each phase's integrator is built once per process (time scaled to the segment, s in [0, 1], so
 that one integrator serves every segment) from the symbolic model; a segment is one call in C.

@@ -1,6 +1,6 @@
 """Multi-start: one spec solved from several named initial guesses in parallel, best kept.
 
-The nominal climb has several local optima (PAPER-NOTES: different guesses converge to different
+The nominal climb has several local optima (docs/paper.md: different guesses converge to different
 CoT). ``multistart(spec, guesses, out)`` solves ``spec`` once per named strategy of
 :mod:`climbopt.nlp.guess` (each through the one run path, untracked, in its own folder
 ``out/guess-<name>``), in parallel through :class:`climbopt.studies.executor.LocalExecutor`, writes

@@ -54,7 +54,7 @@ def check_sweep_out(out: Path, resume: bool = False) -> Path:
 
 def finished_points(out: Path) -> dict[str, tuple[Path, dict[str, Any]]]:
     """Points of an earlier sweep in ``out`` that ended with a status (not failed or killed),
-    keyed by the hash of their resolved spec (CONVENTIONS.md: resume)."""
+    keyed by the hash of their resolved spec (README, "Statuses and exit codes": resume)."""
     found: dict[str, tuple[Path, dict[str, Any]]] = {}
     if not (out / "sweep.json").exists():
         return found

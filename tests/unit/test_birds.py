@@ -79,7 +79,7 @@ def test_ballistic_parabola_net_force_and_limit(tmp_path):
     np.testing.assert_allclose(f.torque_net, 0.0, atol=1e-12)
     # a slower jump of the same height is under the limit, a faster one over it
     assert not analyse(load_track(_track(tmp_path, "fast", y, fps=fps * 1.1))).under_limit
-    assert ballistic_limit(0.14) == pytest.approx(0.0961, abs=1e-4)  # PAPER-NOTES: 96.1 mm
+    assert ballistic_limit(0.14) == pytest.approx(0.0961, abs=1e-4)  # docs/paper.md: 96.1 mm
 
 
 def test_shifted_scaled_copies_average_back_to_the_gait(tmp_path):

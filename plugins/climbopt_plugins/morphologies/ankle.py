@@ -3,7 +3,7 @@
 q = [x, y, phi, alpha_A, alpha_B, alpha_D] (eq. 20); u = [0, 0, 0, tau_A, tau_B, tau_D] - d qd
 (eq. 21), the ankle D damped like the other joints (eq. 5). Body and leg as in ``tail``. The foot
 is a body hinged at the end of the lower leg (the ankle D) with the tail's mass and inertia
-(PAPER-NOTES: m_foot = m_tail, I_foot = m_tail l_tail^2 / 12) and its centre of mass at the ankle.
+(docs/paper.md: m_foot = m_tail, I_foot = m_tail l_tail^2 / 12) and its centre of mass at the ankle.
 In stance the foot is pinned: it neither translates nor rotates (eq. 22; contact wrench
 [lam_x, lam_y, lam_alpha] on constraints ``foot_x``, ``foot_y``, ``foot_angle``, group ``foot``).
 

@@ -7,13 +7,13 @@ knee = hip + R(phi + alpha_A) (0, -l_leg), foot = knee + R(phi + alpha_A + alpha
 tail tip = C + R(phi + alpha_C) (0, -l_tail). The foot is the end of the lower leg, a free,
 undamped hinge (no coordinate of its own).
 
-Parameters follow Table II with PAPER-NOTES' corrections (tail mass 4.55e-4 kg = 0.05 m0); body
+Parameters follow Table II with the corrections in docs/paper.md (tail mass 4.55e-4 kg = 0.05 m0); body
 inertia 1/5 m_b (a^2 + b^2) as printed, rods 1/12 m l^2.
 
 Contacts: ``foot_x``, ``foot_y`` (group ``foot``), ``tail_x`` (group ``tail``, the tip slides
 along the wall). Default tail force bound lam_tail_x >= 1e-6 N (the tail must push).
 
-Default pose (PAPER-NOTES, "a default pose that solves"): body centre at (15, 0) mm, phi = 0,
+Default pose (docs/paper.md, "a default pose that solves"): body centre at (15, 0) mm, phi = 0,
 foot on the wall at (0, -5) mm with the knee bent away from the wall and down (at (9.44, -8.31)
 mm), tail tip on the wall at (0, -37.08) mm. In this convention that is
 q = [0.015, 0, 0, -0.58999, -1.31812, -0.38440] (angles in rad). The pose is declared as

@@ -5,7 +5,7 @@ Each segment carries a polynomial of degree d through its start node and d collo
 ``collocation_coeff``. The dynamics are imposed implicitly at every collocation point
 (eq. B.8 with M qdd = f_cg + u + J^T lam and J qdd + Jdot qd = 0, eq. 6 and 9), continuity by
 eq. B.9, and the work integral by the quadrature weights B (Algorithm 1). Power, force and wall
-bounds hold at the collocation points (PAPER-NOTES: eq. 17 per actuator per collocation point).
+bounds hold at the collocation points (docs/paper.md: eq. 17 per actuator per collocation point).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Transcription ``multiple_shooting``: each segment integrated by a fixed-step scheme fit for
-the stiff damped joints (PAPER-NOTES: joint time constants 0.1-0.4 ms; explicit RK4 with 1.7 ms
+the stiff damped joints (docs/paper.md: joint time constants 0.1-0.4 ms; explicit RK4 with 1.7 ms
 substeps gave NaN, it is stable here only below about 0.2 ms).
 
 Same phases, objective and limits as ``collocation`` (climbopt.nlp.assembly does the assembly);
@@ -126,7 +126,7 @@ class MultipleShooting(SegmentTranscription):
                 y, stages = explicit_step(ctx, self.tab, y, h_sub, label, sub / S, 1.0 / S)
             for Q, QD, lam, b, c in stages:
                 frac = (sub + c) / S
-                # force bounds at interior points only (PAPER-NOTES): a stage on the segment's
+                # force bounds at interior points only (docs/paper.md): a stage on the segment's
                 # end (Radau, RK4) is the next node, where lift-off may set the forces to zero
                 points.append(InteriorPoint(Q, QD, lam if frac < 1.0 - 1e-12 else None, b / S,
                                             frac))

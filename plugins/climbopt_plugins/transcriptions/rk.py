@@ -9,7 +9,7 @@
   (climbopt.mechanics.derive.SymbolicModel.dynamics_residual) with its contact forces as unknowns.
 - Explicit: classical tableaux of order 1-4 (Euler, midpoint, Kutta 3, RK4) on the explicit
   dynamics of eq. 10 (KKT system solved symbolically); stable here only with substeps below
-  about 0.2 ms (PAPER-NOTES).
+  about 0.2 ms (docs/paper.md).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Phase sequence ``stance-tailoff-flight-stance``: the tail leaves the wall before the foot.
 
-As the birds do (PAPER-NOTES, bird kinematics): ``push`` (every contact group: foot pinned, tail
+As the birds do (docs/paper.md, bird kinematics): ``push`` (every contact group: foot pinned, tail
 tip sliding), ``tailoff`` (group ``foot`` alone: the tail has lifted off, its tip must clear the
 wall), ``flight`` (no contact), ``landing`` (every group, after the plastic impact of eq. 14).
 
