@@ -7,8 +7,8 @@ knee = hip + R(phi + alpha_A) (0, -l_leg), foot = knee + R(phi + alpha_A + alpha
 tail tip = C + R(phi + alpha_C) (0, -l_tail). The foot is the end of the lower leg, a free,
 undamped hinge (no coordinate of its own).
 
-Parameters follow Table II with the corrections in docs/paper.md (tail mass 4.55e-4 kg = 0.05 m0); body
-inertia 1/5 m_b (a^2 + b^2) as printed, rods 1/12 m l^2.
+Parameters follow Table II with the corrections in docs/paper.md (tail mass 4.55e-4 kg =
+0.05 m0); body inertia 1/5 m_b (a^2 + b^2) as printed, rods 1/12 m l^2.
 
 Contacts: ``foot_x``, ``foot_y`` (group ``foot``), ``tail_x`` (group ``tail``, the tip slides
 along the wall). Default tail force bound lam_tail_x >= 1e-6 N (the tail must push).
