@@ -1,5 +1,6 @@
 """The paper's variations at dy = 40 mm, dt = 0.14 s, where an independent implementation
-found every variant feasible (docs/paper.md). Two optima are compared from a shared start (docs/architecture.md, "Tests")."""
+found every variant feasible (docs/paper.md). Two optima are compared from a shared start
+(docs/architecture.md, "Tests")."""
 
 from __future__ import annotations
 
