@@ -88,6 +88,8 @@ def resolve(spec: Spec) -> Resolved:
         raise SpecError("backend.name", f"transcription {tcls.name!r} does not run on backend "
                         f"{bcls.name!r}; supported pairs: {pairs}")
     bcls.check_transcription(tcls.name, spec.backend.options)
+    if spec.initial_guess.from_run is not None:
+        check_warm_start(spec.initial_guess.from_run, model, phase_defs)
     strategy = spec.initial_guess.strategy
     if strategy not in STRATEGIES:
         raise SpecError("initial_guess.strategy", f"unknown strategy {strategy!r}; known: "
@@ -99,6 +101,26 @@ def resolve(spec: Spec) -> Resolved:
         _MEMO.pop(next(iter(_MEMO)))
     _MEMO[key] = out
     return out
+
+
+def check_warm_start(folder: str, model: Model, phase_defs: tuple[PhaseDef, ...]) -> None:
+    """A warm-start folder (``initial_guess.from``) must hold a readable solution of this
+    schema, of the same coordinates, actuators and phase sequence: checked before anything is
+    built."""
+    from climbopt.runs.solution import Solution
+
+    try:
+        a = Solution.load(folder).arrays
+    except ValueError as exc:
+        raise SpecError("initial_guess.from", str(exc)) from None
+    for key, want in (("coordinates", model.coordinates), ("actuated", model.actuated),
+                      ("phase_names", [p.name for p in phase_defs])):
+        got = [str(x) for x in a[key]]
+        if got != list(want):
+            what = {"coordinates": "coordinates (another morphology)",
+                    "actuated": "actuated coordinates", "phase_names": "phases"}[key]
+            raise SpecError("initial_guess.from", f"{folder!r} is a solution with other "
+                            f"{what}: {', '.join(got)}; this spec has {', '.join(want)}")
 
 
 def _check_phases(spec: Spec, model: Model, phase_defs: tuple[PhaseDef, ...]) -> None:

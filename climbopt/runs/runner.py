@@ -9,7 +9,6 @@ status. Ctrl-C ends the MLflow run KILLED and leaves a summary that says ``kille
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import traceback
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -47,93 +46,212 @@ def plugin_names(spec: Spec) -> dict[str, str]:
 
 def default_out(spec: Spec) -> Path:
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%d-%H%M%S-%f")
-    return Path("runs") / "out" / spec.experiment.name / f"{stamp}-{spec.hash()[:8]}"
+    from climbopt.runs.files import confined
+
+    folder = Path("runs") / "out" / spec.experiment.name / f"{stamp}-{spec.hash()[:8]}"
+    try:  # experiment names are checked with the spec; this keeps any other name inside too
+        confined(Path("runs") / "out", spec.experiment.name, folder.name)
+    except ValueError as exc:
+        raise SpecError("experiment.name", str(exc)) from None
+    return folder
 
 
 def check_out(out: Path) -> Path:
+    """``out`` as a new run folder: not a file, not a folder holding a run, creatable and
+    writable (a SpecError naming ``--out`` otherwise; nothing is created)."""
+    from climbopt.runs.files import check_writable
+
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise SpecError("--out", f"{str(out)!r} exists and is not a folder")
     if out.is_dir() and (out / "summary.json").exists():
         raise SpecError("--out", f"{str(out)!r} already holds a run; choose another folder")
-    return out
+    return check_writable(out)
 
 
 def _write_summary(folder: Path, summary: dict[str, Any]) -> None:
+    from climbopt.runs.files import write_json
+
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2))
+    write_json(folder / "summary.json", _jsonable(summary))
+
+
+def _write_failed(summary: dict[str, Any], what: str, exc: BaseException) -> None:
+    """Record a file that could not be written (disk full, ...) in the summary."""
+    summary.setdefault("write_errors", []).append(f"{what}: {type(exc).__name__}: {exc}")
 
 
 def run(spec: Spec, out: Path | None = None, track: bool = True,
         solver_options: dict[str, Any] | None = None, warm_start: Any = None,
         parent_run_id: str | None = None, figures: bool = True) -> tuple[Solution, Path]:
-    """Solve ``spec``; returns the solution and its run folder (written in every case)."""
+    """Solve ``spec``; returns the solution and its run folder (written in every case).
+
+    Ctrl-C and SIGTERM at any stage (build, solve, re-simulation, figures, logging) stop the
+    run: its summary says ``killed`` and ``complete: false``, its MLflow run ends KILLED, and
+    :class:`climbopt.runs.interrupt.Interrupted` (a KeyboardInterrupt) is raised."""
+    from climbopt.runs import interrupt
+
+    with interrupt.handling():
+        return _run(spec, out, track, solver_options, warm_start, parent_run_id, figures)
+
+
+def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures):
+    from climbopt.runs import interrupt
     from climbopt.runs.problem import Problem
 
+    check = interrupt.check
     folder = check_out(Path(out) if out is not None else default_out(spec))
     base = {"spec": spec.to_dict(), "plugins": plugin_names(spec), "versions": versions(),
             "spec_hash": spec.hash(), "complete": False}
     tracked = None
-    if track:
-        from climbopt.tracking.store import BackgroundRun
-
-        tracked = BackgroundRun(spec.experiment.name, run_name=folder.name,
-                                parent_run_id=parent_run_id,
-                                tags={"climbopt.spec_hash": spec.hash()})
-    folder.mkdir(parents=True, exist_ok=True)
     sol = None
-    problem = None
+    stage = "start"
     try:
+        folder.mkdir(parents=True, exist_ok=True)
+        # until the run ends, its summary says it did not finish: a process killed outright
+        # (SIGKILL, power loss) leaves a folder that says so
+        _write_summary(folder, {**base, "status": "killed", "success": False,
+                                "message": "the run did not finish (its process ended first)"})
+        if track:
+            from climbopt.tracking.store import BackgroundRun
+
+            tracked = BackgroundRun(spec.experiment.name, run_name=folder.name,
+                                    parent_run_id=parent_run_id,
+                                    tags={"climbopt.spec_hash": spec.hash()})
+        check()
+        stage = "build"
         problem = Problem(spec)
+        check()
         if warm_start is None and spec.initial_guess.from_run is not None:
             from climbopt.nlp.guess import warm_start_from
 
             warm_start = warm_start_from(Solution.load(spec.initial_guess.from_run), problem)
+        stage = "solve"
         opts = {"output_file": folder / "ipopt.log", **(solver_options or {})}
         sol = problem.solve(opts, warm_start=warm_start)
+        check()  # IPOPT returns NonIpopt_Exception_Thrown on an interrupt it caught
         sol.summary.update(base)
-        _verify_and_save(problem, sol, folder, figures)
-        sol.summary["complete"] = True
+        _verify_and_save(problem, sol, folder, figures, check)
+        stage = "save"
+        sol.summary["complete"] = not sol.summary.get("write_errors")
+        tracked = _with_run_id(tracked, sol.summary)
+        try:
+            sol.save(folder)
+        except OSError as exc:
+            _write_failed(sol.summary, "solution files", exc)
+            sol.summary["complete"] = False
+        check()
+        stage = "logging"
         if tracked:
-            sol.summary["mlflow_run_id"] = tracked.run_id
-        sol.save(folder)
-    except KeyboardInterrupt:
+            _track(tracked, sol.summary, folder, sol.summary["status"])
+            tracked = None
+        check()
+    except KeyboardInterrupt as exc:
         summary = {**base, **(sol.summary if sol else {}), "status": "killed",
-                   "success": False, "complete": False, "message": "interrupted (Ctrl-C)"}
-        if tracked:
-            summary["mlflow_run_id"] = tracked.run_id
-        _write_summary(folder, summary)
-        if tracked:
-            log_summary(tracked, summary, folder, "killed")
+                   "success": False, "complete": False,
+                   "message": f"{interrupt.reason(exc)} during {stage}"}
+        _end_killed(folder, summary, tracked)
         raise
     except Exception as exc:
         summary = {**base, **(sol.summary if sol else {}), "status": "failed", "success": False,
-                   "message": f"{type(exc).__name__}: {exc}"}
-        (folder / "traceback.txt").write_text(traceback.format_exc())
-        if tracked:
-            summary["mlflow_run_id"] = tracked.run_id
-        _write_summary(folder, summary)
+                   "complete": False, "message": f"{type(exc).__name__}: {exc}"}
+        tracked = _with_run_id(tracked, summary)
+        try:
+            write_text(folder / "traceback.txt", traceback.format_exc())
+            _write_summary(folder, summary)
+        except OSError as exc2:
+            _write_failed(summary, "summary.json", exc2)
         sol = Solution({}, summary)
-    if tracked:
-        log_summary(tracked, sol.summary, folder, sol.summary["status"])
+        if tracked:
+            _track(tracked, sol.summary, folder, "failed")
     return sol, folder
 
 
-def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool) -> None:
+def _with_run_id(tracked, summary: dict[str, Any]):
+    """Put the MLflow run id in the summary; a tracking helper that failed (store unwritable,
+    ...) is reported in the summary and dropped: the run folder stays complete."""
+    if tracked is None:
+        return None
+    try:
+        summary["mlflow_run_id"] = tracked.run_id
+        return tracked
+    except Exception as exc:  # noqa: BLE001 - tracking never costs a run its files
+        _tracking_failed(summary, exc)
+        return None
+
+
+def _tracking_failed(summary: dict[str, Any], exc: BaseException) -> None:
+    import sys
+
+    summary["tracking_error"] = str(exc)
+    summary.pop("mlflow_run_id", None)
+    print(f"climbopt: warning: not tracked ({exc}); the run folder is complete: log it later "
+          f"with `climbopt log FOLDER`", file=sys.stderr)
+
+
+def _track(tracked, summary: dict[str, Any], folder: Path, status: str) -> None:
+    """Log the run; a failure of the store is reported in summary.json, never raised."""
+    try:
+        log_summary(tracked, summary, folder, status)
+    except Exception as exc:  # noqa: BLE001
+        _tracking_failed(summary, exc)
+        try:
+            _write_summary(folder, summary)
+        except OSError:
+            pass
+
+
+def _end_killed(folder: Path, summary: dict[str, Any], tracked) -> None:
+    """A killed run's summary, then its MLflow run ended KILLED (a second signal during the
+    logging leaves that to the tracking helper, which ends the run KILLED when we exit)."""
+    try:
+        tracked = _with_run_id(tracked, summary)
+    except KeyboardInterrupt:
+        tracked = None
+    try:
+        _write_summary(folder, summary)
+    except OSError as exc:
+        _write_failed(summary, "summary.json", exc)
+    if tracked:
+        try:
+            log_summary(tracked, summary, folder, "killed")
+        except (KeyboardInterrupt, Exception):  # noqa: BLE001 - the helper ends it KILLED
+            pass
+
+
+def write_text(path: Path, text: str) -> None:
+    from climbopt.runs.files import write_text as _w
+
+    _w(path, text)
+
+
+def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool, check) -> None:
+    from climbopt.runs.files import atomic, write_json
     from climbopt.runs.verify import resimulate
 
     model, phases = problem.model, problem.ocp.phases
     ver = resimulate(model, sol, phases)
+    check()  # CVODES swallows an interrupt: the re-simulation's numbers are then garbage
     ver.pop("trajectory")
     sol.summary.update(ver)
-    (folder / "active_constraints.json").write_text(
-        json.dumps(_jsonable(problem.active_report()), indent=2))
-    sol.save(folder)
+    try:
+        write_json(folder / "active_constraints.json", _jsonable(problem.active_report()))
+        sol.save(folder)
+    except OSError as exc:
+        _write_failed(sol.summary, "solution files", exc)
+    check()
     if figures:
         from climbopt import plots
 
-        plots.stick_figure(model, sol, folder / "trajectory.png")
-        plots.energy_work(model, sol, phases, folder / "energy_work.png")
+        for name, draw in (("trajectory.png", lambda p: plots.stick_figure(model, sol, p)),
+                           ("energy_work.png",
+                            lambda p: plots.energy_work(model, sol, phases, p))):
+            try:
+                with atomic(folder / name) as tmp:
+                    draw(tmp)
+            except OSError as exc:
+                _write_failed(sol.summary, name, exc)
+            check()
 
 
 def log_summary(tracked, summary: dict[str, Any], folder: Path, status: str) -> None:

@@ -56,25 +56,87 @@ class Solution:
     def phase_nodes(self, k: int) -> np.ndarray:
         return np.where(self.arrays["phase"] == k)[0]
 
-    def save(self, folder) -> Path:
+    def save(self, folder, summary: bool = True) -> Path:
+        """Write solution.npz (and summary.json), each to a temporary name renamed onto it."""
+        from climbopt.runs.files import atomic, write_json
+
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        arrays = {k: (np.asarray(v).astype(str) if np.asarray(v).dtype.kind in "OU" else v)
-                  for k, v in self.arrays.items()}
-        np.savez_compressed(folder / "solution.npz", **arrays)
-        (folder / "summary.json").write_text(json.dumps(_jsonable(self.summary), indent=2))
+        if self.arrays:
+            arrays = {k: (np.asarray(v).astype(str) if np.asarray(v).dtype.kind in "OU" else v)
+                      for k, v in self.arrays.items()}
+            with atomic(folder / "solution.npz") as tmp:
+                with open(tmp, "wb") as f:
+                    np.savez_compressed(f, **arrays)
+        if summary:
+            write_json(folder / "summary.json", _jsonable(self.summary))
         return folder
 
     @classmethod
     def load(cls, folder) -> Solution:
+        """A saved solution, checked (:func:`check_arrays`); a ValueError says what is wrong."""
+        import zipfile
+
         folder = Path(folder)
-        with np.load(folder / "solution.npz", allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-        ver = int(arrays.get("schema_version", -1))
-        if ver != SCHEMA_VERSION:
-            raise ValueError(f"{folder}/solution.npz has schema_version {ver}; this climbopt "
-                             f"reads {SCHEMA_VERSION}")
+        try:
+            with np.load(folder / "solution.npz", allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise ValueError(f"{folder}/solution.npz is not a readable solution file "
+                             f"({type(exc).__name__}: {exc})") from None
+        if not isinstance(arrays, dict) or not arrays:
+            raise ValueError(f"{folder}/solution.npz holds no arrays")
+        check_arrays(arrays, f"{folder}/solution.npz")
         summary = {}
         if (folder / "summary.json").is_file():
-            summary = json.loads((folder / "summary.json").read_text())
+            try:
+                summary = json.loads((folder / "summary.json").read_text())
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+                raise ValueError(f"{folder}/summary.json is not JSON ({exc})") from None
+            if not isinstance(summary, dict):
+                raise ValueError(f"{folder}/summary.json is not a JSON object")
         return cls(arrays, summary)
+
+
+#: the arrays a saved solution must hold, and their number of dimensions
+_SHAPES = {"t": 1, "q": 2, "qd": 2, "phase": 1, "t_seg": 1, "seg_phase": 1, "tau": 2,
+           "coordinates": 1, "actuated": 1, "phase_names": 1}
+_NAMES = ("coordinates", "actuated", "phase_names", "lam_names")
+
+
+def check_arrays(arrays: dict[str, np.ndarray], where: str) -> None:
+    """Raise a ValueError unless ``arrays`` are a solution of this schema: the version, every
+    array present with its dimensions, names as strings, numbers finite, shapes consistent."""
+    v = arrays.get("schema_version")
+    try:
+        ver = int(v) if v is not None and np.size(v) == 1 else -1
+    except (TypeError, ValueError):
+        ver = -1
+    if ver != SCHEMA_VERSION:
+        raise ValueError(f"{where} has schema_version {ver if v is not None else 'none'}; this "
+                         f"climbopt reads {SCHEMA_VERSION}")
+    for k, nd in _SHAPES.items():
+        if k not in arrays:
+            raise ValueError(f"{where} lacks the array {k!r}")
+        a = arrays[k]
+        if a.ndim != nd:
+            raise ValueError(f"{where}: {k!r} has {a.ndim} dimensions; expected {nd}")
+        if k in _NAMES:
+            if a.dtype.kind != "U":
+                raise ValueError(f"{where}: {k!r} must hold names (strings)")
+        elif a.dtype.kind not in "iuf" or not np.all(np.isfinite(a)):
+            raise ValueError(f"{where}: {k!r} must hold finite numbers")
+    for k in ("nlp_x", "nlp_lam_x", "nlp_lam_g"):
+        if k in arrays and (arrays[k].dtype.kind not in "iuf"
+                            or not np.all(np.isfinite(arrays[k]))):
+            raise ValueError(f"{where}: {k!r} must hold finite numbers")
+    n, nq = len(arrays["coordinates"]), len(arrays["t"])
+    ns = len(arrays["t_seg"])
+    for k, shape in (("q", (nq, n)), ("qd", (nq, n)), ("phase", (nq,)),
+                     ("seg_phase", (ns,)), ("tau", (ns, len(arrays["actuated"])))):
+        if arrays[k].shape != shape:
+            raise ValueError(f"{where}: {k!r} has shape {arrays[k].shape}; expected {shape}")
+    npn = len(arrays["phase_names"])
+    for k in ("phase", "seg_phase"):
+        if arrays[k].size and (arrays[k].min() < 0 or arrays[k].max() >= npn):
+            raise ValueError(f"{where}: {k!r} names phases outside 0..{npn - 1}")

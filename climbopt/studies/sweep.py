@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from climbopt.errors import SpecError
+from climbopt.runs.files import atomic, write_json
 from climbopt.runs.solution import _jsonable
 from climbopt.studies.executor import RenewingPool, is_worker_death
 from climbopt.studies.sweep_plan import SweepPlan, SweepPoint
@@ -31,10 +32,37 @@ def solve_point(spec, folder: str, warm_folder: str | None) -> dict[str, Any]:
     """Worker: one point through the run path; returns its summary (plain data)."""
     from climbopt.runs.runner import run
 
+    _watch_driver()
     if warm_folder is not None:
         spec = replace(spec, initial_guess=replace(spec.initial_guess, from_run=warm_folder))
     sol, _ = run(spec, out=Path(folder), track=False, figures=False)
     return _jsonable(sol.summary)
+
+
+_WATCHED: list[int] = []
+
+
+def _watch_driver() -> None:
+    """In a worker process: when the driver that started it dies (SIGKILL, OOM), stop solving:
+    SIGTERM ends the point ``killed`` (its folder says so), and the worker exits soon after."""
+    import os
+    import threading
+
+    if _WATCHED or threading.current_thread() is not threading.main_thread():
+        return
+    driver = os.getppid()
+    _WATCHED.append(driver)
+
+    def watch():
+        import signal
+
+        while os.getppid() == driver:
+            time.sleep(1.0)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(15.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="climbopt-driver-watch").start()
 
 
 def default_sweep_out(spec) -> Path:
@@ -43,13 +71,15 @@ def default_sweep_out(spec) -> Path:
 
 
 def check_sweep_out(out: Path, resume: bool = False) -> Path:
+    from climbopt.runs.files import check_writable
+
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise SpecError("--out", f"{str(out)!r} exists and is not a folder")
     if not resume and (out / "sweep.json").exists():
         raise SpecError("--out", f"{str(out)!r} already holds a sweep; choose another folder, "
                         "or pass --resume to finish it")
-    return out
+    return check_writable(out)
 
 
 def finished_points(out: Path) -> dict[str, tuple[Path, dict[str, Any]]]:
@@ -99,7 +129,19 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
     once more on a fresh pool, and a point in flight at a second worker death is recorded
     ``killed`` with the reason. ``point_fn(spec, folder, warm_folder) -> summary`` runs a point
     in the worker (default :func:`solve_point`).
+
+    Ctrl-C and SIGTERM stop the sweep: unfinished points are recorded ``killed``, the parent
+    MLflow run ends KILLED. Should the driver die outright, a watcher ends the parent run
+    KILLED and the workers stop their points (``killed``); ``--resume`` then logs every
+    finished point that has no MLflow run yet.
     """
+    from climbopt.runs import interrupt
+
+    with interrupt.handling():
+        return _run_sweep(plan, out, jobs, track, executor, resume, point_fn)
+
+
+def _run_sweep(plan, out, jobs, track, executor, resume, point_fn):
     out = check_sweep_out(out, resume)
     done_before = finished_points(out) if resume else {}
     out.mkdir(parents=True, exist_ok=True)
@@ -108,19 +150,20 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
     for p in plan.points:
         if p.spec.hash() in done_before:
             folders[p.index] = done_before[p.spec.hash()][0]
-    (out / "sweep.json").write_text(json.dumps(_jsonable({
+    write_json(out / "sweep.json", _jsonable({
         "axes": plan.axes, "mode": plan.mode, "continuation": plan.continuation,
         "metric": plan.metric, "spec": base.to_dict(),
         "points": [{"index": p.index, "values": p.values, "chain": p.chain,
                     "warm_from": p.warm_from, "spec_hash": p.spec.hash(),
                     "folder": folders[p.index].name} for p in plan.points],
-    }), indent=2))
-    parent = None
+    }))
+    parent = guard = None
     if track:
-        from climbopt.tracking.store import TrackedRun, flatten
+        from climbopt.tracking.store import RunGuard, TrackedRun, flatten
 
         parent = TrackedRun(base.experiment.name, run_name=out.name,
                             tags={"climbopt.kind": "sweep"})
+        guard = RunGuard(parent.run_id)
         parent.log(params={**flatten(base.to_dict()),
                            **{f"sweep.{k}": v for k, v in plan.axes.items()},
                            "sweep.mode": plan.mode, "sweep.continuation": plan.continuation})
@@ -150,7 +193,7 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
 
     def submit(p: SweepPoint) -> None:
         if p.spec.hash() in done_before:  # resumed: finished in an earlier sweep
-            finish(p, done_before[p.spec.hash()][1], log=False)
+            finish(p, done_before[p.spec.hash()][1], log=not _logged(p, folders[p.index]))
             resumed.add(p.index)
             return
         _set_aside(folders[p.index])
@@ -211,6 +254,7 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
                 next_suspect()
     except KeyboardInterrupt:
         interrupted = True
+        _mask_signals()  # the bookkeeping below is short; a second Ctrl-C would lose it
         pool.shutdown(cancel=True)
     finally:
         if executor is None and not interrupted:
@@ -235,6 +279,8 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
         if (out / "sweep.png").exists():
             parent.c.log_artifact(parent.run_id, str(out / "sweep.png"))
         parent.end(MLFLOW_STATUS["killed"] if interrupted else "FINISHED")
+    if guard is not None:
+        guard.close()
     if interrupted:
         raise KeyboardInterrupt
     return rows, out
@@ -260,9 +306,33 @@ def _recorded(folder: Path, status: str, message: str) -> dict[str, Any]:
     """A summary for a point whose worker died or never ran."""
     s = {"status": status, "success": False, "complete": False, "message": message}
     folder.mkdir(parents=True, exist_ok=True)
-    if not (folder / "summary.json").exists():
-        (folder / "summary.json").write_text(json.dumps(s, indent=2))
+    old = {}
+    if (folder / "summary.json").exists():
+        try:
+            old = json.loads((folder / "summary.json").read_text())
+        except (OSError, ValueError):
+            old = {}
+    if not old or old.get("complete") is False and old.get("status") == "killed":
+        write_json(folder / "summary.json", {**old, **s})
     return s
+
+
+def _mask_signals() -> None:
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+
+
+def _logged(p: SweepPoint, folder: Path) -> bool:
+    """Whether a point of an earlier attempt of this sweep has its MLflow run already."""
+    from climbopt.tracking.store import find_run
+
+    try:
+        return find_run(p.spec.experiment.name, f"{folder.parent.name}/{folder.name}") \
+            is not None
+    except Exception:  # noqa: BLE001 - when in doubt, log it
+        return False
 
 
 def _result(fut, p: SweepPoint, folder: Path, deaths: int = 0) -> dict[str, Any]:
@@ -286,7 +356,11 @@ def _log_child(parent, p: SweepPoint, s: dict[str, Any], folder: Path) -> None:
                              **{f"sweep.{k}": str(v) for k, v in p.values.items()}})
     if "spec" not in s:
         s = {**s, "spec": p.spec.to_dict()}
-    log_summary(child, s, folder, s.get("status", "failed"))
+    try:
+        log_summary(child, s, folder, s.get("status", "failed"))
+    except BaseException:
+        child.end("KILLED")  # never left RUNNING
+        raise
 
 
 def _row(p: SweepPoint, s: dict[str, Any], folder: Path, resumed: bool = False,
@@ -315,13 +389,15 @@ def _write(out: Path, plan: SweepPlan, rows: list[dict[str, Any]]) -> None:
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
-    with open(out / "sweep.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
+    with atomic(out / "sweep.csv") as tmp:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
     from climbopt.plots import sweep_plot
 
-    sweep_plot(plan, rows, out / "sweep.png")
+    with atomic(out / "sweep.png") as tmp:
+        sweep_plot(plan, rows, tmp)
 
 
 def exit_code(rows) -> int:

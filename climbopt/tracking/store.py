@@ -9,6 +9,7 @@ seconds a run).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import subprocess
@@ -44,6 +45,35 @@ def client(uri: str | None = None):
     return _CLIENTS[uri]
 
 
+class StoreError(RuntimeError):
+    """The tracking store cannot be used (unwritable, ...): said at once, not after retries."""
+
+
+def check_store(uri: str | None = None) -> None:
+    """Fail fast on a local sqlite store that cannot be created or written (MLflow would retry
+    for about 100 s and end in a traceback). Other stores are not probed."""
+    uri = uri or tracking_uri()
+    if not _is_local_sqlite(uri):
+        return
+    db = Path(uri[len("sqlite:///"):])
+    probe = db if db.exists() else db.parent
+    while not probe.exists():
+        probe = probe.parent
+    if probe == db:
+        if not db.is_file():
+            raise StoreError(f"MLflow store {str(db)!r} is not a file")
+        ok = os.access(db, os.R_OK | os.W_OK) and os.access(db.parent, os.W_OK | os.X_OK)
+    else:
+        ok = probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)
+    try:
+        ok = ok and not os.statvfs(probe).f_flag & os.ST_RDONLY
+    except OSError:
+        pass
+    if not ok:
+        raise StoreError(f"MLflow store {str(db)!r} cannot be written (set "
+                         "MLFLOW_TRACKING_URI or use --no-track)")
+
+
 def _new_client(uri: str):
     import logging
 
@@ -51,13 +81,35 @@ def _new_client(uri: str):
     logging.getLogger("mlflow").setLevel(logging.WARNING)
     from mlflow.tracking import MlflowClient
 
-    if _is_local_sqlite(uri):
-        Path(uri[len("sqlite:///"):]).parent.mkdir(parents=True, exist_ok=True)
-    c = MlflowClient(tracking_uri=uri)
-    c.search_experiments(max_results=1)  # creates and migrates the store now
-    if _is_local_sqlite(uri):
-        _wal(Path(uri[len("sqlite:///"):]))
+    if not _is_local_sqlite(uri):
+        c = MlflowClient(tracking_uri=uri)
+        c.search_experiments(max_results=1)
+        return c
+    check_store(uri)
+    db = Path(uri[len("sqlite:///"):])
+    db.parent.mkdir(parents=True, exist_ok=True)
+    with store_lock(db):  # creating and migrating the schema: one process at a time
+        c = MlflowClient(tracking_uri=uri)
+        c.search_experiments(max_results=1)  # creates and migrates the store now
+        _wal(db)
     return c
+
+
+@contextlib.contextmanager
+def store_lock(db: Path):
+    """An exclusive fcntl lock on ``<db>.lock`` beside a local store: concurrent first starts
+    on a fresh store would otherwise race in its migrations (``table ... already exists``)."""
+    import fcntl
+
+    fd = os.open(f"{db}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+        finally:
+            os.close(fd)
 
 
 def _wal(db: Path) -> None:
@@ -177,26 +229,55 @@ def log_run(experiment: str, params: dict[str, Any], metrics: dict[str, float],
     return run.run_id
 
 
-def _sidecar_main(conn, experiment, run_name, tags, parent_run_id, uri) -> None:
+def _sidecar_main(conn, parent_end, experiment, run_name, tags, parent_run_id, uri) -> None:
     """The tracking process of one run: opens the store (about 2-3 s of imports and schema
-    checks, in parallel with the solve), creates the run, then performs what it is sent."""
+    checks, in parallel with the solve), creates the run, then performs what it is sent.
+
+    It holds only its own end of the socket pair and none of the caller's terminal or pipes
+    (stdin, stdout, stderr go to /dev/null), and ends its run KILLED when the caller goes,
+    however it goes: EOF on the socket, a new parent process id, or SIGTERM."""
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the solver's; we log "killed"
+    parent_end.close()
+    parent = os.getppid()
+    null = os.open(os.devnull, os.O_RDWR)
+    for fd in (0, 1, 2):
+        os.dup2(null, fd)
+    os.close(null)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's; it logs "killed"
+    state: dict[str, Any] = {"run": None, "ended": False}
+
+    def killed(*_):
+        if state["run"] is not None and not state["ended"]:
+            state["ended"] = True
+            try:
+                state["run"].end("KILLED")
+            except BaseException:  # noqa: BLE001, S110 - nothing left to tell
+                pass
+        os._exit(0)
+
+    signal.signal(signal.SIGTERM, killed)
     try:
-        run = TrackedRun(experiment, run_name, tags, parent_run_id, uri)
+        state["run"] = run = TrackedRun(experiment, run_name, tags, parent_run_id, uri)
         conn.send(("ready", run.run_id))
     except BaseException as exc:  # noqa: BLE001 - reported to the parent
-        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        try:
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        except OSError:
+            pass
         return
     while True:
         try:
+            while not conn.poll(1.0):
+                if os.getppid() != parent:  # the caller died (SIGKILL): nobody will end it
+                    killed()
             verb, args = conn.recv()
-        except EOFError:  # the parent died: nothing marks the run complete
-            run.end("KILLED")
-            return
+        except (EOFError, OSError):  # the caller died: nothing marks the run complete
+            killed()
         try:
             getattr(run, verb)(*args)
+            if verb == "end":
+                state["ended"] = True
             conn.send(("ok", None))
         except BaseException as exc:  # noqa: BLE001
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
@@ -216,30 +297,49 @@ class BackgroundRun:
         import multiprocessing as mp
 
         uri = uri or tracking_uri()
+        check_store(uri)  # an unwritable store is said now, not after the solve
         self._run_id: str | None = None
+        self._error: str | None = None
+        self._pending = 0  # replies not read yet (a call interrupted by a signal)
         self._local: TrackedRun | None = None
         if "fork" not in mp.get_all_start_methods():
             self._local = TrackedRun(experiment, run_name, tags, parent_run_id, uri)
             return
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
+        self._pending = 1  # "ready"
         self._proc = ctx.Process(target=_sidecar_main, daemon=True,
-                                 args=(child, experiment, run_name, tags, parent_run_id, uri))
+                                 args=(child, self._conn, experiment, run_name, tags,
+                                       parent_run_id, uri))
         self._proc.start()
         child.close()
 
     def _reply(self):
-        kind, value = self._conn.recv()
-        if kind == "error":
-            raise RuntimeError(f"MLflow tracking failed: {value}")
-        return value
+        if self._error is not None:
+            raise RuntimeError(f"MLflow tracking failed: {self._error}")
+        while self._pending:
+            try:
+                kind, value = self._conn.recv()
+            except (EOFError, OSError) as exc:
+                self._error = f"the tracking helper ended ({type(exc).__name__})"
+                raise RuntimeError(f"MLflow tracking failed: {self._error}") from None
+            self._pending -= 1
+            if kind == "ready":
+                self._run_id = value
+            elif kind == "error":
+                if self._run_id is None:
+                    self._error = value
+                raise RuntimeError(f"MLflow tracking failed: {value}")
+        return None
 
     @property
     def run_id(self) -> str:
         if self._local is not None:
             return self._local.run_id
         if self._run_id is None:
-            self._run_id = self._reply()
+            self._reply()
+        if self._run_id is None:
+            raise RuntimeError(f"MLflow tracking failed: {self._error or 'no run'}")
         return self._run_id
 
     def _call(self, verb: str, *args) -> None:
@@ -247,7 +347,9 @@ class BackgroundRun:
             getattr(self._local, verb)(*args)
             return
         _ = self.run_id  # the run exists before anything is logged to it
+        self._reply()  # what an interrupted call left unread
         self._conn.send((verb, args))
+        self._pending += 1
         self._reply()
 
     def log(self, params=None, metrics=None, tags=None) -> None:
@@ -260,3 +362,78 @@ class BackgroundRun:
         self._call("end", status)
         if self._local is None:
             self._proc.join(30)
+
+
+def _guard_main(conn, parent_end, run_id: str, uri: str) -> None:
+    """Wait for the caller to say it is done; if it dies first (EOF, a new parent process id,
+    SIGTERM), end its run KILLED unless it has ended."""
+    import signal
+
+    parent_end.close()
+    parent = os.getppid()
+    null = os.open(os.devnull, os.O_RDWR)
+    for fd in (0, 1, 2):
+        os.dup2(null, fd)
+    os.close(null)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def killed(*_):
+        try:
+            _CLIENTS.clear()  # the caller's connections are not ours to use
+            c = client(uri)
+            if c.get_run(run_id).info.status == "RUNNING":
+                c.set_terminated(run_id, "KILLED")
+        except BaseException:  # noqa: BLE001, S110 - nothing left to tell
+            pass
+        os._exit(0)
+
+    signal.signal(signal.SIGTERM, killed)
+    while True:
+        try:
+            if conn.poll(1.0):
+                conn.recv()
+                os._exit(0)  # the caller ended the run itself
+        except (EOFError, OSError):
+            killed()
+        if os.getppid() != parent:
+            killed()
+
+
+class RunGuard:
+    """A forked watcher of an MLflow run opened in this process (a sweep's parent run): if this
+    process dies before :meth:`close` (SIGKILL, OOM), the watcher ends the run KILLED."""
+
+    def __init__(self, run_id: str, uri: str | None = None):
+        import multiprocessing as mp
+
+        self._conn = None
+        if "fork" not in mp.get_all_start_methods():
+            return
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_guard_main, daemon=True,
+                                 args=(child, self._conn, run_id, uri or tracking_uri()))
+        self._proc.start()
+        child.close()
+
+    def close(self) -> None:
+        if self._conn is None:
+            return
+        try:
+            self._conn.send("done")
+        except OSError:
+            pass
+        self._proc.join(10)
+        self._conn.close()
+        self._conn = None
+
+
+def find_run(experiment: str, run_name: str, uri: str | None = None) -> str | None:
+    """The id of a run of ``experiment`` named ``run_name``, if the store has one."""
+    c = client(uri)
+    exp = c.get_experiment_by_name(experiment)
+    if exp is None or "'" in run_name:
+        return None
+    runs = c.search_runs([exp.experiment_id], f"tags.`mlflow.runName` = '{run_name}'",
+                         max_results=1)
+    return runs[0].info.run_id if runs else None

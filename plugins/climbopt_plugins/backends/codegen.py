@@ -122,10 +122,44 @@ def _take_lock(lock: Path) -> bool:
         return False
 
 
-def _command(cc: str, cfile: Path, so: Path) -> str:
+def _command(cc: str, cfile: Path, so: Path) -> list[str]:
+    """One compile job as an argument list (no shell: the cache path may hold any character):
+    compile to a temporary name, rename onto ``so``, remove the C file and the lock."""
     tmp = so.with_name(f".{so.stem}.{os.getpid()}.so")
-    return (f"{cc} {' '.join(FLAGS)} '{cfile}' -o '{tmp}' -lm && mv -f '{tmp}' '{so}'; "
-            f"rm -f '{cfile}' '{tmp}' '{so.with_suffix('.lock')}'")
+    return [cc, *FLAGS, str(cfile), "-o", str(tmp), "-lm", str(so), str(cfile),
+            str(so.with_suffix(".lock"))]
+
+
+#: runs compile jobs given as JSON in argv[1]; no file name is ever parsed by a shell
+_JOB_SCRIPT = """
+import json, os, subprocess, sys
+for job in json.loads(sys.argv[1]):
+    argv, (so, cfile, lock) = job[:-3], job[-3:]
+    tmp = argv[argv.index("-o") + 1]
+    try:
+        if subprocess.run(argv, check=False, capture_output=True).returncode == 0:
+            os.replace(tmp, so)
+    except OSError:
+        pass
+    for f in (cfile, tmp, lock):
+        try:
+            os.unlink(f)
+        except OSError:
+            pass
+"""
+
+
+def _run_jobs(jobs: list[list[str]], background: bool) -> None:
+    import sys
+
+    argv = [sys.executable, "-c", _JOB_SCRIPT, json.dumps(jobs)]
+    if not background:
+        subprocess.run(argv, check=False, capture_output=True)
+        return
+    nice = shutil.which("nice")  # one detached, low-priority job: the solve keeps its core
+    subprocess.Popen(([nice, "-n", "19"] if nice else []) + argv, start_new_session=True,
+                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                     stderr=subprocess.DEVNULL)
 
 
 def lower(gs: list[Group], option: str = "background") -> tuple[list[Group], dict]:
@@ -135,7 +169,7 @@ def lower(gs: list[Group], option: str = "background") -> tuple[list[Group], dic
     m = mode(option)
     folder, cc = _folder(), compiler()
     out, info = [], {"codegen": m, "blocks_compiled": 0, "blocks_vm": 0, "compiling": 0}
-    background: list[str] = []
+    background: list[list[str]] = []
     for gr in gs:
         if m == "off" or folder is None or gr.members < 2:
             out.extend(resolve([gr]))
@@ -154,7 +188,7 @@ def lower(gs: list[Group], option: str = "background") -> tuple[list[Group], dic
                     raise
                 cmd = _command(cc, cfile, so)
                 if m == "wait":
-                    subprocess.run(["sh", "-c", cmd], check=False, capture_output=True)
+                    _run_jobs([cmd], background=False)
                     hit = _load(folder, gr)
                 else:
                     background.append(cmd)
@@ -170,10 +204,7 @@ def lower(gs: list[Group], option: str = "background") -> tuple[list[Group], dic
         else:
             out.extend(resolve([gr]))
             info["blocks_vm"] += 1
-    if background:  # one detached, low-priority job: the foreground solve keeps its core
-        nice = shutil.which("nice")
-        subprocess.Popen(([nice, "-n", "19"] if nice else []) + ["sh", "-c", "; ".join(background)],
-                         start_new_session=True, stdin=subprocess.DEVNULL,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    if background:
+        _run_jobs(background, background=True)
     return out, info
 
