@@ -44,6 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="solve from each named initial guess in parallel first, then finish "
                    "the run warm-started from the best optimum (all guesses logged)")
     sub.add_parser("plugins", help="list the registered plugins")
+    lg = sub.add_parser("log", help="log saved run folders to the MLflow store (runs that were "
+                        "not tracked, e.g. when the store was unwritable)")
+    lg.add_argument("folders", nargs="+", type=Path, metavar="RUN_DIR")
     sw = sub.add_parser("sweep", help="run a spec's [sweep] in parallel, tracked as one parent")
     _spec_args(sw)
     sw.add_argument("--out", type=Path, default=None, help="sweep folder (default runs/out/...)")
@@ -122,7 +125,14 @@ def main(argv=None) -> int:
 
             return main_compare(args)
         if args.command == "run":
-            return _run(args)
+            from climbopt.runs.interrupt import handling
+
+            with handling():  # Ctrl-C or SIGTERM from the first line: exit 3, never a traceback
+                return _run(args)
+        if args.command == "log":
+            from climbopt.runs.runner import log_folders
+
+            return log_folders(args.folders)
         if args.command == "sweep":
             return _sweep(args)
         if args.command == "report":
@@ -180,10 +190,10 @@ def _run(args) -> int:
     from climbopt.problem.resolve import load_spec
     from climbopt.runs.runner import check_out, run
 
-    spec = load_spec(args.spec, args.overrides)
-    if args.out is not None:
-        check_out(args.out)
     try:
+        spec = load_spec(args.spec, args.overrides)
+        if args.out is not None:
+            check_out(args.out)
         if args.multistart is not None:
             from climbopt.studies.multistart import run_multistart
 
@@ -192,8 +202,9 @@ def _run(args) -> int:
         else:
             sol, folder = run(spec, out=args.out, track=not args.no_track,
                               figures=not args.no_figures)
-    except KeyboardInterrupt:
-        print("climbopt: interrupted; the run is recorded as killed", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"climbopt: {exc or 'interrupted'}; the run is recorded as killed",
+              file=sys.stderr)
         return 3
     _print_summary(sol.summary, folder)
     return exit_code(sol.summary.get("status", "failed"))

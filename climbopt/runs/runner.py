@@ -9,6 +9,7 @@ status. Ctrl-C ends the MLflow run KILLED and leaves a summary that says ``kille
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import traceback
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -113,11 +114,14 @@ def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures):
         _write_summary(folder, {**base, "status": "killed", "success": False,
                                 "message": "the run did not finish (its process ended first)"})
         if track:
-            from climbopt.tracking.store import BackgroundRun
+            from climbopt.tracking.store import BackgroundRun, StoreError
 
-            tracked = BackgroundRun(spec.experiment.name, run_name=folder.name,
-                                    parent_run_id=parent_run_id,
-                                    tags={"climbopt.spec_hash": spec.hash()})
+            try:
+                tracked = BackgroundRun(spec.experiment.name, run_name=folder.name,
+                                        parent_run_id=parent_run_id,
+                                        tags={"climbopt.spec_hash": spec.hash()})
+            except StoreError as exc:  # said now; the run goes on and its folder is complete
+                _tracking_failed(base, exc)
         check()
         stage = "build"
         problem = Problem(spec)
@@ -264,3 +268,50 @@ def log_summary(tracked, summary: dict[str, Any], folder: Path, status: str) -> 
     tracked.log(params, numeric_metrics(summary), tags)
     tracked.artifacts(folder)
     tracked.end(MLFLOW_STATUS.get(status, "FAILED"))
+
+
+def log_folders(folders) -> int:
+    """``climbopt log RUN_DIR...``: log saved run folders to the MLflow store, each as one run
+    with its summary's status (a folder already logged, by its ``mlflow_run_id`` in this
+    store, is left alone). Exit 0 when every folder is logged, 2 when one is not a run folder,
+    3 when the store refuses one."""
+    import sys
+
+    from climbopt.tracking.store import StoreError, TrackedRun, check_store, client
+
+    code = 0
+    try:
+        check_store()
+    except StoreError as exc:
+        print(f"climbopt: error: {exc}", file=sys.stderr)
+        return 3
+    for f in map(Path, folders):
+        try:
+            s = json.loads((f / "summary.json").read_text())
+            if not isinstance(s, dict) or "status" not in s:
+                raise ValueError("no status")
+        except (OSError, ValueError) as exc:
+            print(f"climbopt: error: {f}: not a run folder ({exc})", file=sys.stderr)
+            code = max(code, 2)
+            continue
+        rid = s.get("mlflow_run_id")
+        if rid:
+            try:
+                client().get_run(rid)
+                print(f"{f}: already logged ({rid})")
+                continue
+            except Exception:  # noqa: BLE001 - not in this store
+                pass
+        name = (s.get("spec", {}).get("experiment", {}) or {}).get("name", "climbopt")
+        try:
+            tracked = TrackedRun(name, run_name=f.name,
+                                 tags={"climbopt.spec_hash": str(s.get("spec_hash", ""))})
+            s["mlflow_run_id"] = tracked.run_id
+            s.pop("tracking_error", None)
+            _write_summary(f, s)
+            log_summary(tracked, s, f, s["status"])
+            print(f"{f}: logged ({tracked.run_id}, {s['status']})")
+        except Exception as exc:  # noqa: BLE001
+            print(f"climbopt: error: {f}: {exc}", file=sys.stderr)
+            code = 3
+    return code

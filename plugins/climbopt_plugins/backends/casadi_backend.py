@@ -62,6 +62,50 @@ class CasadiOptions:
         from climbopt_plugins.backends import codegen
 
         codegen.mode(self.codegen)
+        check_options(self.solver, self.options)
+
+
+def check_options(solver: str, options: dict[str, Any]) -> None:
+    """Every key of ``[backend.options]`` against the solver's own option list (IPOPT's, asked
+    of IPOPT; fatrop's in :mod:`.fatrop_options`; a dotted key against CasADi's nlpsol): a
+    SpecError naming ``backend.options.<key>`` and what is allowed."""
+    from climbopt_plugins.backends import fatrop_options as fo
+    from climbopt_plugins.backends.ipopt import check_ipopt_option, check_nlpsol_option
+
+    for k, v in fo.flat(options).items():
+        field = f"backend.options.{k}"
+        if solver == "ipopt":
+            if "." in k:  # "ipopt.tol" (or an [backend.options.ipopt] table)
+                check_nlpsol_option("ipopt", k, v, field)
+            else:
+                check_ipopt_option(k, v, field)
+            continue
+        head, dot, rest = k.partition(".")
+        if (dot and head == "fatrop") or (not dot and k in fo.FATROP_OPTIONS):
+            key = rest if dot else k
+            if key not in fo.FATROP_OPTIONS:
+                raise SpecError(field, f"{key!r} is not a fatrop option; fatrop's: "
+                                f"{', '.join(fo.FATROP_OPTIONS)}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise SpecError(field, f"must be a number; got {v!r}")
+            if v < 0:
+                raise SpecError(field, f"must be >= 0; got {v!r}")
+        elif k in fo.LOG_OPTIONS:
+            check_ipopt_option(k, v, field)
+        elif not dot and k in fo.NLPSOL_OPTIONS:
+            check_nlpsol_option("fatrop", k, v, field)
+        elif dot and head == "ipopt":  # ignored under fatrop (said in the run's message)
+            check_ipopt_option(rest, v, field)
+        elif dot:
+            check_nlpsol_option("fatrop", k, v, field)
+        else:  # an IPOPT option is ignored under fatrop; anything else is a typo
+            try:
+                check_ipopt_option(k, v, field)
+            except SpecError as exc:
+                raise SpecError(field, f"{k!r} is neither a fatrop option ("
+                                f"{', '.join(fo.FATROP_OPTIONS)}) nor an option of its nlpsol "
+                                f"({', '.join(fo.NLPSOL_OPTIONS)}) nor IPOPT's "
+                                f"({exc.message})") from None
 
 
 @dataclass(frozen=True)
@@ -183,7 +227,9 @@ class CasadiBackend(Backend):
         user = {**DEFAULT_IPOPT, **dict(self.options.options), **dict(options or {})}
         log = user.pop("output_file", None)
         opts: dict[str, Any] = {"print_time": False}
-        for k, v in user.items():
+        from climbopt_plugins.backends.fatrop_options import flat
+
+        for k, v in flat(user).items():
             opts[k if "." in k else f"ipopt.{k}"] = v
         opts.setdefault("ipopt.sb", "yes")
         if log is not None:

@@ -38,8 +38,20 @@ def log_file(bk, options) -> tuple[str | None, int]:
     return (None if path is None else str(path)), int(user.get("file_print_level", 5))
 
 
+def flat(options: dict) -> dict:
+    """``{"ipopt": {"tol": 1e-6}}`` (an ``[backend.options.ipopt]`` table, or ``--set
+    backend.options.ipopt.tol=...``) as ``{"ipopt.tol": 1e-6}``; likewise for ``fatrop``."""
+    out = {}
+    for k, v in options.items():
+        if k in ("ipopt", "fatrop") and isinstance(v, dict):
+            out.update({f"{k}.{kk}": vv for kk, vv in v.items()})
+        else:
+            out[k] = v
+    return out
+
+
 def fatrop_options(bk, options) -> tuple[dict, list[str]]:
-    user = {**DEFAULT_FATROP, **dict(bk.options.options), **dict(options or {})}
+    user = flat({**DEFAULT_FATROP, **dict(bk.options.options), **dict(options or {})})
     fopts, ignored, top = {}, [], {}
     for k, v in user.items():
         if k in LOG_OPTIONS:

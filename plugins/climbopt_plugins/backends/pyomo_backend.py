@@ -65,6 +65,18 @@ class PyomoOptions:
     interface: Literal["auto", "cyipopt", "executable"] = "auto"
     options: dict[str, Any] = field(default_factory=dict)
 
+    def __post_init__(self):
+        from climbopt_plugins.backends.ipopt import check_ipopt_option
+
+        for k, v in self.options.items():  # "ipopt.tol" as casadi writes it; IPOPT's own list
+            key = k[len("ipopt."):] if k.startswith("ipopt.") else k
+            if "." in key:
+                from climbopt.errors import SpecError
+
+                raise SpecError(f"backend.options.{k}", "the pyomo backend passes options to "
+                                "IPOPT only: write an IPOPT option (tol, 'ipopt.tol')")
+            check_ipopt_option(key, v, f"backend.options.{k}")
+
 
 def _vec(v, n):
     return np.broadcast_to(np.asarray(v, float).ravel() if np.ndim(v) else float(v), (n,)).copy()
