@@ -101,12 +101,18 @@ def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures):
     from climbopt.runs.problem import Problem
 
     check = interrupt.check
+    stage = "start"
+
+    def begin(name: str) -> None:
+        nonlocal stage
+        stage = name
+        _announce(name)
+
     folder = check_out(Path(out) if out is not None else default_out(spec))
     base = {"spec": spec.to_dict(), "plugins": plugin_names(spec), "versions": versions(),
             "spec_hash": spec.hash(), "complete": False}
     tracked = None
     sol = None
-    stage = "start"
     try:
         folder.mkdir(parents=True, exist_ok=True)
         # until the run ends, its summary says it did not finish: a process killed outright
@@ -123,20 +129,20 @@ def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures):
             except StoreError as exc:  # said now; the run goes on and its folder is complete
                 _tracking_failed(base, exc)
         check()
-        stage = "build"
+        begin("build")
         problem = Problem(spec)
         check()
         if warm_start is None and spec.initial_guess.from_run is not None:
             from climbopt.nlp.guess import warm_start_from
 
             warm_start = warm_start_from(Solution.load(spec.initial_guess.from_run), problem)
-        stage = "solve"
+        begin("solve")
         opts = {"output_file": folder / "ipopt.log", **(solver_options or {})}
         sol = problem.solve(opts, warm_start=warm_start)
         check()  # IPOPT returns NonIpopt_Exception_Thrown on an interrupt it caught
         sol.summary.update(base)
-        _verify_and_save(problem, sol, folder, figures, check)
-        stage = "save"
+        _verify_and_save(problem, sol, folder, figures, check, begin)
+        begin("save")
         sol.summary["complete"] = not sol.summary.get("write_errors")
         tracked = _with_run_id(tracked, sol.summary)
         try:
@@ -145,7 +151,7 @@ def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures):
             _write_failed(sol.summary, "solution files", exc)
             sol.summary["complete"] = False
         check()
-        stage = "logging"
+        begin("logging")
         if tracked:
             _track(tracked, sol.summary, folder, sol.summary["status"])
             tracked = None
@@ -229,11 +235,24 @@ def write_text(path: Path, text: str) -> None:
     _w(path, text)
 
 
-def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool, check) -> None:
+def _announce(stage: str) -> None:
+    """``$CLIMBOPT_STAGE_FILE``, if set, gets a line per stage as it begins (the fault tests
+    send their signals at a stage)."""
+    import os
+
+    path = os.environ.get("CLIMBOPT_STAGE_FILE")
+    if path:
+        with open(path, "a") as f:
+            f.write(stage + "\n")
+
+
+def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool, check,
+                     begin=_announce) -> None:
     from climbopt.runs.files import atomic, write_json
     from climbopt.runs.verify import resimulate
 
     model, phases = problem.model, problem.ocp.phases
+    begin("resimulate")
     ver = resimulate(model, sol, phases)
     check()  # CVODES swallows an interrupt: the re-simulation's numbers are then garbage
     ver.pop("trajectory")
@@ -247,6 +266,7 @@ def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool, check)
     if figures:
         from climbopt import plots
 
+        begin("figures")
         for name, draw in (("trajectory.png", lambda p: plots.stick_figure(model, sol, p)),
                            ("energy_work.png",
                             lambda p: plots.energy_work(model, sol, phases, p))):

@@ -259,13 +259,18 @@ def _sidecar_main(conn, parent_end, experiment, run_name, tags, parent_run_id, u
     signal.signal(signal.SIGTERM, killed)
     try:
         state["run"] = run = TrackedRun(experiment, run_name, tags, parent_run_id, uri)
-        conn.send(("ready", run.run_id))
     except BaseException as exc:  # noqa: BLE001 - reported to the parent
         try:
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
         except OSError:
             pass
         return
+    try:
+        if os.getppid() != parent:
+            killed()
+        conn.send(("ready", run.run_id))
+    except OSError:  # the caller died while the store opened
+        killed()
     while True:
         try:
             while not conn.poll(1.0):
@@ -279,8 +284,13 @@ def _sidecar_main(conn, parent_end, experiment, run_name, tags, parent_run_id, u
             if verb == "end":
                 state["ended"] = True
             conn.send(("ok", None))
+        except OSError:
+            killed()
         except BaseException as exc:  # noqa: BLE001
-            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+            try:
+                conn.send(("error", f"{type(exc).__name__}: {exc}"))
+            except OSError:
+                killed()
         if verb == "end":
             return
 
