@@ -207,7 +207,10 @@ def _run(args) -> int:
               file=sys.stderr)
         return 3
     _print_summary(sol.summary, folder)
-    return exit_code(sol.summary.get("status", "failed"))
+    for err in sol.summary.get("write_errors", []):
+        print(f"climbopt: error: not written: {err}", file=sys.stderr)
+    code = exit_code(sol.summary.get("status", "failed"))
+    return 3 if code == 0 and sol.summary.get("write_errors") else code
 
 
 def _sweep(args) -> int:

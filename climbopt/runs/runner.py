@@ -163,6 +163,13 @@ def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures):
         _end_killed(folder, summary, tracked)
         raise
     except Exception as exc:
+        if interrupt.received() is not None:  # the interrupt, turned into another error in C
+            why = interrupt.Interrupted(interrupt.received())
+            summary = {**base, **(sol.summary if sol else {}), "status": "killed",
+                       "success": False, "complete": False,
+                       "message": f"{why.reason} during {stage}"}
+            _end_killed(folder, summary, tracked)
+            raise why from exc
         summary = {**base, **(sol.summary if sol else {}), "status": "failed", "success": False,
                    "complete": False, "message": f"{type(exc).__name__}: {exc}"}
         tracked = _with_run_id(tracked, summary)
