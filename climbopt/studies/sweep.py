@@ -35,7 +35,14 @@ def solve_point(spec, folder: str, warm_folder: str | None) -> dict[str, Any]:
     _watch_driver()
     if warm_folder is not None:
         spec = replace(spec, initial_guess=replace(spec.initial_guess, from_run=warm_folder))
-    sol, _ = run(spec, out=Path(folder), track=False, figures=False)
+    try:
+        sol, _ = run(spec, out=Path(folder), track=False, figures=False)
+    except KeyboardInterrupt:
+        if _WATCHED and _WATCHED[-1] == -1:  # the driver is gone: its folder says killed
+            import os
+
+            os._exit(3)
+        raise
     return _jsonable(sol.summary)
 
 
@@ -58,8 +65,9 @@ def _watch_driver() -> None:
 
         while os.getppid() == driver:
             time.sleep(1.0)
+        _WATCHED.append(-1)
         os.kill(os.getpid(), signal.SIGTERM)
-        time.sleep(15.0)
+        time.sleep(10.0)
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True, name="climbopt-driver-watch").start()

@@ -388,11 +388,15 @@ def _guard_main(conn, parent_end, run_id: str, uri: str) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def killed(*_):
+        import subprocess
+        import sys
+
+        # a fresh interpreter: the store connections inherited through fork are not ours
         try:
-            _CLIENTS.clear()  # the caller's connections are not ours to use
-            c = client(uri)
-            if c.get_run(run_id).info.status == "RUNNING":
-                c.set_terminated(run_id, "KILLED")
+            subprocess.run([sys.executable, "-c", "import sys; from climbopt.tracking.store "
+                            "import end_killed; end_killed(sys.argv[1], sys.argv[2])",
+                            run_id, uri], timeout=300, stdin=subprocess.DEVNULL,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         except BaseException:  # noqa: BLE001, S110 - nothing left to tell
             pass
         os._exit(0)
@@ -407,6 +411,18 @@ def _guard_main(conn, parent_end, run_id: str, uri: str) -> None:
             killed()
         if os.getppid() != parent:
             killed()
+
+
+def end_killed(run_id: str, uri: str | None = None) -> None:
+    """End ``run_id`` and its children KILLED where they are still RUNNING."""
+    c = client(uri)
+    run = c.get_run(run_id)
+    kids = c.search_runs([run.info.experiment_id],
+                         f"tags.`mlflow.parentRunId` = '{run_id}' and attributes.status = "
+                         "'RUNNING'")
+    for r in [run, *kids]:
+        if r.info.status == "RUNNING":
+            c.set_terminated(r.info.run_id, "KILLED")
 
 
 class RunGuard:

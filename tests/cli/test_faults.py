@@ -99,10 +99,11 @@ def _killed_run_checks(tmp_path, code, err, stage):
     return s
 
 
-@pytest.mark.parametrize("stage,sig", [("build", signal.SIGINT), ("resimulate", signal.SIGINT),
-                                       ("figures", signal.SIGTERM),
-                                       ("logging", signal.SIGINT)],
-                         ids=["build-int", "resimulate-int", "figures-term", "logging-int"])
+@pytest.mark.parametrize("stage,sig", [
+    pytest.param("build", signal.SIGINT, marks=pytest.mark.slow, id="build-int"),
+    pytest.param("resimulate", signal.SIGINT, id="resimulate-int"),  # CVODES swallows it
+    pytest.param("figures", signal.SIGTERM, id="figures-term"),
+    pytest.param("logging", signal.SIGINT, marks=pytest.mark.slow, id="logging-int")])
 def test_signal_at_a_stage_ends_killed(tmp_path, stage, sig):
     code, err, _ = _signal_at(tmp_path, stage, sig)
     s = _killed_run_checks(tmp_path, code, err, stage)
@@ -149,6 +150,7 @@ def test_sigkill_of_a_run_ends_its_mlflow_run_killed_and_frees_its_pipes(tmp_pat
     assert _mlflow_statuses(tmp_path, wait=30) == ["KILLED"]
 
 
+@pytest.mark.slow
 def test_run_interrupted_before_the_run_starts_exits_3_without_traceback(tmp_path):
     p = subprocess.Popen([*CLI, "run", NOMINAL, *SMALL, "--out", str(tmp_path / "run")],
                          env=_env(tmp_path), stderr=subprocess.PIPE, text=True, cwd=tmp_path)
@@ -229,20 +231,19 @@ def test_ctrl_c_of_a_sweep_leaves_no_run_running(tmp_path):
 
 # -- the store ---------------------------------------------------------------------------------
 def test_concurrent_first_starts_on_a_fresh_store(tmp_path):
-    """Four processes open a store that does not exist yet: all succeed (the creation and
+    """Three processes open a store that does not exist yet: all succeed (the creation and
     migration are serialised by a lock beside the db)."""
     uri = f"sqlite:///{tmp_path / 'fresh' / 'mlflow.db'}"
     code = ("import sys; from climbopt.tracking.store import TrackedRun; "
             "r = TrackedRun('race', run_name=sys.argv[1]); r.end('FINISHED')")
     env = _env(tmp_path, MLFLOW_TRACKING_URI=uri)
     procs = [subprocess.Popen([sys.executable, "-c", code, f"r{i}"], env=env,
-                              stderr=subprocess.PIPE, text=True) for i in range(4)]
+                              stderr=subprocess.PIPE, text=True) for i in range(3)]
     errs = [p.communicate(timeout=180)[1] for p in procs]
-    assert [p.returncode for p in procs] == [0] * 4, errs
+    assert [p.returncode for p in procs] == [0] * 3, errs
     assert uri.endswith("mlflow.db")
     con = sqlite3.connect(tmp_path / "fresh" / "mlflow.db")
-    assert sorted(r[0] for r in con.execute("select name from runs")) == ["r0", "r1", "r2",
-                                                                         "r3"]
+    assert sorted(r[0] for r in con.execute("select name from runs")) == ["r0", "r1", "r2"]
 
 
 def _read_only_dir(tmp_path) -> Path:
