@@ -34,6 +34,47 @@ CASES = [
     ("unknown-blasfeo", None, ["--set", "backend.solver=fatrop", "--set", "backend.blasfeo=mkl"],
      "backend.blasfeo"),
     ("bad-override", None, ["--set", "task.jump_height"], "--set"),
+    # IPOPT options, checked against IPOPT's own list (and nlpsol's, fatrop's)
+    ("ipopt-unknown-option", None, ["--set", "backend.options.bogus_option=1"],
+     "backend.options.bogus_option"),
+    ("ipopt-negative-max-iter", None, ["--set", "backend.options.max_iter=-5"],
+     "backend.options.max_iter"),
+    ("ipopt-max-iter-text", None, ["--set", 'backend.options.max_iter="many"'],
+     "backend.options.max_iter"),
+    ("ipopt-max-iter-fraction", None, ["--set", "backend.options.max_iter=2.5"],
+     "backend.options.max_iter"),
+    ("ipopt-tol-zero", None, ["--set", "backend.options.tol=0"], "backend.options.tol"),
+    ("ipopt-unknown-value", None, ["--set", 'backend.options.mu_strategy="fast"'],
+     "backend.options.mu_strategy"),
+    ("ipopt-string-as-number", None, ["--set", "backend.options.linear_solver=3"],
+     "backend.options.linear_solver"),
+    ("ipopt-dotted-unknown", '[backend]\noptions = { "ipopt.bogus" = 1 }\n', [],
+     "backend.options.ipopt.bogus"),
+    ("nlpsol-unknown", '[backend]\noptions = { "nosuch.key" = 1 }\n', [],
+     "backend.options.nosuch.key"),
+    ("nlpsol-wrong-type", '[backend]\noptions = { "print_time.x" = 1 }\n', [],
+     "backend.options.print_time.x"),
+    ("fatrop-unknown", None, ["--set", 'backend.solver="fatrop"', "--set",
+                              "backend.options.fatrop.bogus=1"], "backend.options.fatrop.bogus"),
+    ("fatrop-typo", None, ["--set", 'backend.solver="fatrop"', "--set",
+                           "backend.options.max_itr=3"], "backend.options.max_itr"),
+    ("fatrop-tol-text", None, ["--set", 'backend.solver="fatrop"', "--set",
+                               'backend.options.tol="small"'], "backend.options.tol"),
+    # experiment names: a folder under runs/out and an MLflow experiment
+    ("name-up", None, ["--set", 'experiment.name="../../../x"'], "experiment.name"),
+    ("name-absolute", None, ["--set", 'experiment.name="/tmp/x"'], "experiment.name"),
+    ("name-empty", None, ["--set", 'experiment.name=""'], "experiment.name"),
+    ("name-blank", None, ["--set", 'experiment.name="   "'], "experiment.name"),
+    ("name-nul", '[experiment]\nname = "a\\u0000b"\n', [], "experiment.name"),
+    ("name-long", None, ["--set", f'experiment.name="{"x" * 300}"'], "experiment.name"),
+    ("name-separator", None, ["--set", 'experiment.name="a/b"'], "experiment.name"),
+    ("name-backslash", None, ["--set", 'experiment.name="a\\\\b"'], "experiment.name"),
+    ("name-dotdot", None, ["--set", 'experiment.name="a..b"'], "experiment.name"),
+    ("name-dot", None, ["--set", 'experiment.name="."'], "experiment.name"),
+    ("name-hidden", None, ["--set", 'experiment.name=".x"'], "experiment.name"),
+    ("name-newline", '[experiment]\nname = "a\\nb"\n', [], "experiment.name"),
+    ("name-quote", None, ["--set", "experiment.name=\"it's\""], "experiment.name"),
+    ("name-not-a-string", None, ["--set", "experiment.name=3"], "experiment.name"),
     ("unknown-flag", None, ["--frobnicate"], "frobnicate"),
 ]
 
@@ -95,3 +136,104 @@ def test_solution_files_are_read_without_pickle(tmp_path):
     (tmp_path / "summary.json").write_text("{}")
     with pytest.raises(ValueError, match="pickle"):
         Solution.load(tmp_path)
+
+
+# -- warm-start folders: checked before anything is built ------------------------------------
+@pytest.fixture(scope="module")
+def good_solution(tmp_path_factory):
+    """The arrays and summary of one small solved run (the base of every bad folder)."""
+    import numpy as np
+
+    from climbopt.problem.resolve import load_spec
+    from climbopt.runs.problem import Problem
+
+    small = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
+    sol = Problem(load_spec(NOMINAL, small)).solve({"print_level": 0})
+    folder = tmp_path_factory.mktemp("good")
+    sol.save(folder)
+    with np.load(folder / "solution.npz", allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}, folder
+
+
+def _bad_folder(kind, arrays, folder, tmp_path):
+    import shutil
+
+    import numpy as np
+
+    bad = tmp_path / f"warm-{kind}"
+    shutil.copytree(folder, bad)
+    npz = bad / "solution.npz"
+    a = dict(arrays)
+    if kind == "truncated":
+        npz.write_bytes(npz.read_bytes()[:200])
+    elif kind == "empty":
+        npz.write_bytes(b"")
+    elif kind == "text":
+        npz.write_text("not a solution\n")
+    elif kind == "no-arrays":
+        np.savez(npz)
+    elif kind == "object-array":
+        a["q"] = np.array([object(), object()], dtype=object)
+        np.savez(npz, **a)
+    elif kind == "schema-version":
+        a["schema_version"] = np.array(2)
+        np.savez(npz, **a)
+    elif kind == "no-schema-version":
+        del a["schema_version"]
+        np.savez(npz, **a)
+    elif kind == "missing-array":
+        del a["tau"]
+        np.savez(npz, **a)
+    elif kind == "nan":
+        a["q"] = a["q"] * np.nan
+        np.savez(npz, **a)
+    elif kind == "shape":
+        a["q"] = a["q"][:, :2]
+        np.savez(npz, **a)
+    elif kind == "phase-index":
+        a["phase"] = a["phase"] + 7
+        np.savez(npz, **a)
+    elif kind == "other-morphology":
+        a["coordinates"] = np.array([f"{c}_other" for c in a["coordinates"]])
+        np.savez(npz, **a)
+    elif kind == "other-actuators":
+        a["actuated"] = a["actuated"][::-1].copy()
+        np.savez(npz, **a)
+    elif kind == "other-phases":
+        a["phase_names"] = np.array(["hop"] * len(a["phase_names"]))
+        np.savez(npz, **a)
+    elif kind == "summary-garbage":
+        (bad / "summary.json").write_text("{not json")
+    elif kind == "summary-not-object":
+        (bad / "summary.json").write_text("[1, 2]")
+    elif kind == "summary-binary":
+        (bad / "summary.json").write_bytes(b"\xff\xfe\x00")
+    return bad
+
+
+WARM = ["truncated", "empty", "text", "no-arrays", "object-array", "schema-version",
+        "no-schema-version", "missing-array", "nan", "shape", "phase-index",
+        "other-morphology", "other-actuators", "other-phases", "summary-garbage",
+        "summary-not-object", "summary-binary"]
+
+
+@pytest.mark.parametrize("kind", WARM)
+def test_bad_warm_start_folder_exits_2_and_leaves_nothing(kind, good_solution, tmp_path,
+                                                          store, capsys):
+    arrays, folder = good_solution
+    bad = _bad_folder(kind, arrays, folder, tmp_path)
+    out = tmp_path / "run"
+    code = _call(["run", NOMINAL, "--set", "phases.segments=3", "--set",
+                  "task.jump_height=0.04", "--set", "task.stride_time=0.14", "--set",
+                  f'initial_guess.from="{bad}"', "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "initial_guess.from" in err and "Traceback" not in err, err
+    assert not out.exists() and not store.exists()
+
+
+def test_good_warm_start_folder_is_accepted(good_solution):
+    from climbopt.problem.resolve import load_spec
+
+    _, folder = good_solution
+    load_spec(NOMINAL, ["phases.segments=3", f'initial_guess.from="{folder}"'])
