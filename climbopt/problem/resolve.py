@@ -107,10 +107,11 @@ def check_warm_start(folder: str, model: Model, phase_defs: tuple[PhaseDef, ...]
     """A warm-start folder (``initial_guess.from``) must hold a readable solution of this
     schema, of the same coordinates, actuators and phase sequence: checked before anything is
     built."""
-    from climbopt.runs.solution import Solution
+    from climbopt.runs.solution import Solution, check_arrays
 
     try:
         a = Solution.load(folder).arrays
+        check_arrays(a, f"{folder}/solution.npz")
     except ValueError as exc:
         raise SpecError("initial_guess.from", str(exc)) from None
     for key, want in (("coordinates", model.coordinates), ("actuated", model.actuated),

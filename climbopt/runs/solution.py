@@ -74,7 +74,8 @@ class Solution:
 
     @classmethod
     def load(cls, folder) -> Solution:
-        """A saved solution, checked (:func:`check_arrays`); a ValueError says what is wrong."""
+        """A saved solution (plain arrays of this schema version); a ValueError says what is
+        wrong. :func:`check_arrays` checks the arrays a warm start reads."""
         import zipfile
 
         folder = Path(folder)
@@ -84,9 +85,15 @@ class Solution:
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise ValueError(f"{folder}/solution.npz is not a readable solution file "
                              f"({type(exc).__name__}: {exc})") from None
-        if not isinstance(arrays, dict) or not arrays:
-            raise ValueError(f"{folder}/solution.npz holds no arrays")
-        check_arrays(arrays, f"{folder}/solution.npz")
+        v = arrays.get("schema_version")
+        try:
+            ver = int(v) if v is not None and np.size(v) == 1 else -1
+        except (TypeError, ValueError):
+            ver = -1
+        if ver != SCHEMA_VERSION:
+            raise ValueError(f"{folder}/solution.npz has schema_version "
+                             f"{ver if v is not None else 'none'}; this climbopt reads "
+                             f"{SCHEMA_VERSION}")
         summary = {}
         if (folder / "summary.json").is_file():
             try:
