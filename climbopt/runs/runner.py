@@ -331,6 +331,14 @@ def log_folders(folders) -> int:
                 pass
         name = (s.get("spec", {}).get("experiment", {}) or {}).get("name", "climbopt")
         try:
+            from climbopt.problem.spec import check_experiment_name
+
+            check_experiment_name(str(name))
+        except SpecError as exc:
+            print(f"climbopt: error: {f}: {exc}", file=sys.stderr)
+            code = max(code, 2)
+            continue
+        try:
             tracked = TrackedRun(name, run_name=f.name,
                                  tags={"climbopt.spec_hash": str(s.get("spec_hash", ""))})
             s["mlflow_run_id"] = tracked.run_id

@@ -132,7 +132,11 @@ def experiment_id(c, name: str) -> str:
     uri = c.tracking_uri if hasattr(c, "tracking_uri") else tracking_uri()
     if _is_local_sqlite(str(uri)):
         db = Path(str(uri)[len("sqlite:///"):])
-        loc = (db.parent / "mlartifacts" / name).resolve().as_uri()
+        root = (db.parent / "mlartifacts").resolve()
+        where = (root / name).resolve()
+        if not name or "\0" in name or where.parent != root:  # artifacts stay under the root
+            raise ValueError(f"experiment name {name!r} would put artifacts outside {root}")
+        loc = where.as_uri()
     try:
         return c.create_experiment(name, artifact_location=loc)
     except Exception:  # created meanwhile by another process

@@ -352,3 +352,23 @@ def test_compiler_command_is_an_argument_list(tmp_path):
     assert so.read_text() == "so"
     assert not cfile.exists() and not lock.exists()
     assert not list(tmp_path.rglob("PWNED*")) and not list(Path.cwd().glob("PWNED*"))
+
+
+def test_log_refuses_a_folder_whose_experiment_name_escapes(tmp_path, monkeypatch, capsys):
+    """``climbopt log`` reads the experiment name from the folder: it is checked like a spec's,
+    and the store keeps artifacts under its own root whatever it is given."""
+    from climbopt.cli import main
+    from climbopt.tracking.store import client, experiment_id
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "summary.json").write_text(json.dumps(
+        {"status": "optimal", "spec": {"experiment": {"name": "../../escape"}}}))
+    assert main(["log", str(run)]) == 2
+    assert "experiment.name" in capsys.readouterr().err
+    for name in ("../x", "/abs", "a/b"):
+        with pytest.raises(ValueError):
+            experiment_id(client(uri), name)
+    assert not (tmp_path / "escape").exists() and not Path("/abs").exists()

@@ -115,12 +115,21 @@ def ipopt_options() -> dict[str, dict]:
             found = json.loads(path.read_text())
         except (OSError, ValueError):
             found = None
+        if not isinstance(found, dict) or not {"ipopt", "nlpsol"} <= set(found):
+            found = None
     if not found:
-        doc = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True,
-                             timeout=120).stdout
+        try:
+            doc = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True,
+                                 text=True, timeout=120).stdout
+        except (OSError, subprocess.SubprocessError):
+            doc = ""
         found = _parse(doc)
         if len(found["ipopt"]) < 50 or len(found["nlpsol"]) < 20:
-            raise RuntimeError("could not read IPOPT's option list from CasADi's IPOPT")
+            import warnings
+
+            warnings.warn("could not read IPOPT's option list from CasADi's IPOPT; "
+                          "[backend] options are passed unchecked", stacklevel=2)
+            return {}
         if path is not None:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
@@ -151,6 +160,8 @@ def check_ipopt_option(key: str, value, field: str) -> None:
     from climbopt.errors import SpecError
 
     known = ipopt_options()
+    if not known:  # the list could not be read: IPOPT itself will judge
+        return
     info = known.get(key)
     if info is None:
         import difflib
@@ -187,6 +198,8 @@ def check_nlpsol_option(plugin: str, key: str, value, field: str) -> None:
 
     head, _, rest = key.partition(".")
     names = nlpsol_options(plugin)
+    if not _NLPSOL:
+        return
     if head not in names:
         import difflib
 
