@@ -49,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     loud.add_argument("--verbose", action="store_true",
                       help="IPOPT's full output on the console (instead of ipopt.log)")
     sub.add_parser("plugins", help="list the registered plugins")
+    lg = sub.add_parser("log", help="log saved run folders to the MLflow store (runs that were "
+                        "not tracked, e.g. when the store was unwritable)")
+    lg.add_argument("folders", nargs="+", type=Path, metavar="RUN_DIR")
     sw = sub.add_parser("sweep", help="run a spec's [sweep] in parallel, tracked as one parent")
     _spec_args(sw)
     sw.add_argument("--out", type=Path, default=None, help="sweep folder (default runs/out/...)")
@@ -147,7 +150,14 @@ def main(argv=None) -> int:
 
             return main_compare(args)
         if args.command == "run":
-            return _run(args)
+            from climbopt.runs.interrupt import handling
+
+            with handling():  # Ctrl-C or SIGTERM from the first line: exit 3, never a traceback
+                return _run(args)
+        if args.command == "log":
+            from climbopt.runs.runner import log_folders
+
+            return log_folders(args.folders)
         if args.command == "export":
             from climbopt.runs.export import main_export
 
@@ -243,13 +253,14 @@ def _run(args) -> int:
     from climbopt.runs.progress import LiveLine, run_name
     from climbopt.runs.runner import check_out, run
 
-    spec = load_spec(args.spec, args.overrides)
-    if args.out is not None:
-        check_out(args.out)
-    live = None if (args.quiet or args.verbose) else LiveLine(spec.experiment.name)
-    loud = {"solver_options": {"output_file": None}} if args.verbose else {}
-    name = run_name(Path(args.spec).stem, args.overrides)
+    live = None
     try:
+        spec = load_spec(args.spec, args.overrides)
+        if args.out is not None:
+            check_out(args.out)
+        live = None if (args.quiet or args.verbose) else LiveLine(spec.experiment.name)
+        loud = {"solver_options": {"output_file": None}} if args.verbose else {}
+        name = run_name(Path(args.spec).stem, args.overrides)
         if args.multistart is not None:
             from climbopt.studies.multistart import run_multistart, table
 
@@ -260,8 +271,9 @@ def _run(args) -> int:
             sol, folder = run(spec, out=args.out, track=not args.no_track,
                               figures=not args.no_figures, progress=live, run_name=name,
                               **loud)
-    except KeyboardInterrupt:
-        print("climbopt: interrupted; the run is recorded as killed", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"climbopt: {exc or 'interrupted'}; the run is recorded as killed",
+              file=sys.stderr)
         return 3
     finally:
         if live is not None:
@@ -276,7 +288,10 @@ def _run(args) -> int:
             for line in table(json.loads(ms.read_text())["rows"], folder / "multistart"):
                 print("  " + line)
     _print_summary(sol.summary, folder)
-    return exit_code(sol.summary.get("status", "failed"))
+    for err in sol.summary.get("write_errors", []):
+        print(f"climbopt: error: not written: {err}", file=sys.stderr)
+    code = exit_code(sol.summary.get("status", "failed"))
+    return 3 if code == 0 and sol.summary.get("write_errors") else code
 
 
 def _sweep(args) -> int:
