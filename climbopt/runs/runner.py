@@ -126,7 +126,8 @@ def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures, p
         _write_summary(folder, {**base, "status": "killed", "success": False,
                                 "message": "the run did not finish (its process ended first)"})
         if track:
-            from climbopt.tracking.store import BackgroundRun, StoreError
+            from climbopt.tracking.background import BackgroundRun
+            from climbopt.tracking.store import StoreError
 
             try:
                 tracked = BackgroundRun(spec.experiment.name, run_name=run_name or folder.name,

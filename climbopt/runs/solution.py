@@ -85,15 +85,7 @@ class Solution:
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise ValueError(f"{folder}/solution.npz is not a readable solution file "
                              f"({type(exc).__name__}: {exc})") from None
-        v = arrays.get("schema_version")
-        try:
-            ver = int(v) if v is not None and np.size(v) == 1 else -1
-        except (TypeError, ValueError):
-            ver = -1
-        if ver != SCHEMA_VERSION:
-            raise ValueError(f"{folder}/solution.npz has schema_version "
-                             f"{ver if v is not None else 'none'}; this climbopt reads "
-                             f"{SCHEMA_VERSION}")
+        check_version(arrays, f"{folder}/solution.npz")
         summary = {}
         if (folder / "summary.json").is_file():
             try:
@@ -111,9 +103,8 @@ _SHAPES = {"t": 1, "q": 2, "qd": 2, "phase": 1, "t_seg": 1, "seg_phase": 1, "tau
 _NAMES = ("coordinates", "actuated", "phase_names", "lam_names")
 
 
-def check_arrays(arrays: dict[str, np.ndarray], where: str) -> None:
-    """Raise a ValueError unless ``arrays`` are a solution of this schema: the version, every
-    array present with its dimensions, names as strings, numbers finite, shapes consistent."""
+def check_version(arrays: dict[str, np.ndarray], where: str) -> None:
+    """Raise a ValueError unless ``arrays`` carry this climbopt's ``schema_version``."""
     v = arrays.get("schema_version")
     try:
         ver = int(v) if v is not None and np.size(v) == 1 else -1
@@ -122,6 +113,12 @@ def check_arrays(arrays: dict[str, np.ndarray], where: str) -> None:
     if ver != SCHEMA_VERSION:
         raise ValueError(f"{where} has schema_version {ver if v is not None else 'none'}; this "
                          f"climbopt reads {SCHEMA_VERSION}")
+
+
+def check_arrays(arrays: dict[str, np.ndarray], where: str) -> None:
+    """Raise a ValueError unless ``arrays`` are a solution of this schema: the version, every
+    array present with its dimensions, names as strings, numbers finite, shapes consistent."""
+    check_version(arrays, where)
     for k, nd in _SHAPES.items():
         if k not in arrays:
             raise ValueError(f"{where} lacks the array {k!r}")

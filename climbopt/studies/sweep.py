@@ -167,7 +167,8 @@ def _run_sweep(plan, out, jobs, track, executor, resume, point_fn):
     }))
     parent = guard = None
     if track:
-        from climbopt.tracking.store import RunGuard, TrackedRun, flatten
+        from climbopt.tracking.background import RunGuard
+        from climbopt.tracking.store import TrackedRun, flatten
 
         parent = TrackedRun(base.experiment.name, run_name=out.name,
                             tags={"climbopt.kind": "sweep"})

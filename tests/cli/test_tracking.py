@@ -207,7 +207,7 @@ def test_same_spec_twice_gives_the_same_cot():
 
 def test_background_run_logs_in_order_and_reports_errors(tmp_path):
     """The run's tracking process: params, metrics, artifacts and end land in the store."""
-    from climbopt.tracking.store import BackgroundRun
+    from climbopt.tracking.background import BackgroundRun
 
     uri = f"sqlite:///{tmp_path / 'bg.db'}"
     run = BackgroundRun("background", run_name="r", tags={"t": "1"}, uri=uri)
