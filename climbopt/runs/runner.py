@@ -304,13 +304,19 @@ def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool, check,
 
 
 def log_summary(tracked, summary: dict[str, Any], folder: Path, status: str) -> None:
-    from climbopt.tracking.store import MLFLOW_STATUS, flatten, git_commit, numeric_metrics
+    from climbopt.tracking.store import (
+        MLFLOW_STATUS,
+        flatten,
+        git_commit,
+        numeric_metrics,
+        step_metrics,
+    )
 
     params = flatten(summary.get("spec", {}))
     params.update({f"plugin.{k}": v for k, v in summary.get("plugins", {}).items()})
     tags = {"status": status, "climbopt.commit": git_commit(),
             **{f"version.{k}": v for k, v in summary.get("versions", {}).items()}}
-    tracked.log(params, numeric_metrics(summary), tags)
+    tracked.log(params, numeric_metrics(summary), tags, step_metrics(summary))
     tracked.artifacts(folder)
     tracked.end(MLFLOW_STATUS.get(status, "FAILED"))
 

@@ -156,8 +156,8 @@ class BackgroundRun:
         self._pending += 1
         self._reply()
 
-    def log(self, params=None, metrics=None, tags=None) -> None:
-        self._call("log", params, metrics, tags)
+    def log(self, params=None, metrics=None, tags=None, steps=None) -> None:
+        self._call("log", params, metrics, tags, steps)
 
     def artifacts(self, folder: Path, path: str | None = None) -> None:
         self._call("artifacts", Path(folder), path)

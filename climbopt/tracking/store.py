@@ -157,6 +157,15 @@ def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, str]:
     return out
 
 
+def step_metrics(summary: dict[str, Any]) -> dict[str, list[float]]:
+    """A certified run's refinement history as metric series, one step a level
+    (``refinement.cot``, ``refinement.iterations``, ``refinement.joint_rate``, ...)."""
+    levels = summary.get("refinement") or []
+    keys = sorted({k for lv in levels for k, v in lv.items()
+                   if isinstance(v, (int, float)) and not isinstance(v, bool) and k != "level"})
+    return {f"refinement.{k}": [float(lv.get(k, math.nan)) for lv in levels] for k in keys}
+
+
 def numeric_metrics(summary: dict[str, Any]) -> dict[str, float]:
     """The summary's numbers as metrics (dicts flattened: work.alpha_A, ...)."""
     out: dict[str, float] = {}
@@ -203,11 +212,16 @@ class TrackedRun:
         self.run_id = self.run.info.run_id
 
     def log(self, params: dict[str, Any] | None = None, metrics: dict[str, float] | None = None,
-            tags: dict[str, Any] | None = None) -> None:
+            tags: dict[str, Any] | None = None,
+            steps: dict[str, list[float]] | None = None) -> None:
+        """Params, metrics and tags in batches; ``steps`` maps a metric to its values at steps
+        0, 1, ... (a series, such as a certified run's refinement levels)."""
         from mlflow.entities import Metric, Param, RunTag
 
         now = int(time.time() * 1000)
         ms = [Metric(k, float(v), now, 0) for k, v in (metrics or {}).items()]
+        ms += [Metric(k, float(v), now, i) for k, vs in (steps or {}).items()
+               for i, v in enumerate(vs)]
         ps = [Param(k, str(v)[:6000]) for k, v in (params or {}).items()]
         ts = [RunTag(k, str(v)[:5000]) for k, v in (tags or {}).items()]
         for i in range(0, max(len(ms), len(ps), len(ts), 1), 100):  # MLflow batch limits

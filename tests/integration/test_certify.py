@@ -76,3 +76,20 @@ def test_piece_starts_hold_the_forces_where_the_torque_changes():
         assert bool(starts) == (on == "true")
         assert all(ch.violation.max() < 1e-6 for ch in starts)
     assert figures["true"] < figures["false"] / 10, figures
+
+
+def test_the_refinement_history_is_logged_as_steps(tmp_path, monkeypatch):
+    """A certified run's levels are MLflow metric series, one step a level."""
+    from climbopt.runs.runner import run
+    from climbopt.tracking.store import client
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    spec = load_spec(NOMINAL, SMALL + LOOSE)
+    sol, _ = run(spec, out=tmp_path / "run", figures=False)
+    levels = sol.summary["refinement"]
+    assert sol.summary["certified"] is True and len(levels) == 2
+    hist = client(uri).get_metric_history(sol.summary["mlflow_run_id"], "refinement.cot")
+    assert [m.step for m in sorted(hist, key=lambda m: m.step)] == [0, 1]
+    assert [m.value for m in sorted(hist, key=lambda m: m.step)] == pytest.approx(
+        [lv["cot"] for lv in levels])
