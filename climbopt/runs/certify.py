@@ -30,6 +30,9 @@ from climbopt.runs.problem import Problem
 from climbopt.runs.solution import Solution
 from climbopt.runs.verify import segment_motion
 
+#: the figures a segment is checked on, each against the [accuracy] key of the same name
+FIGURES = ("body", "joint_rate", "power", "force", "wall")
+
 
 @dataclass(frozen=True)
 class SegmentCheck:
@@ -44,9 +47,8 @@ class SegmentCheck:
     wall: float
 
     def misses(self, acc: AccuracySpec) -> list[str]:
-        out = [k for k in ("body", "joint_rate", "power", "force", "wall")
-               if getattr(self, k) > getattr(acc, k)]
-        return out
+        """The figures over their tolerances."""
+        return [k for k in FIGURES if getattr(self, k) > getattr(acc, k)]
 
 
 def check(problem: Problem, sol: Solution, acc: AccuracySpec) -> list[SegmentCheck]:
@@ -131,5 +133,4 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
 
 def worst(checks: list[SegmentCheck]) -> dict[str, float]:
     """The worst figure of each kind over the segments."""
-    return {k: max((getattr(c, k) for c in checks), default=0.0)
-            for k in ("body", "joint_rate", "power", "force", "wall")}
+    return {k: max((getattr(c, k) for c in checks), default=0.0) for k in FIGURES}

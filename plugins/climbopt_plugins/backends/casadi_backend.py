@@ -253,9 +253,7 @@ class CasadiBackend(Backend):
         return out[0] if len(out) == 1 else tuple(out)
 
     def nearby_start(self):
-        if getattr(self.options, "solver", "ipopt") == "fatrop":
-            return {}
-        return dict(NEARBY_START)
+        return {} if self.options.solver == "fatrop" else dict(NEARBY_START)
 
     def set_initial(self, var, value):
         blk, _ = self._offset[id(var)]

@@ -175,8 +175,6 @@ class PyomoBackend(Backend):
         return vecs[0] if len(vecs) == 1 else tuple(vecs)
 
     def nearby_start(self):
-        if getattr(self.options, "solver", "ipopt") == "fatrop":
-            return {}
         return dict(NEARBY_START)
 
     def set_initial(self, var, value):
