@@ -116,9 +116,36 @@ def _print_summary(s: dict, folder: Path) -> None:
     print(f"re-simulation body {g('resim_error_m', '{:.2e}')} m, angle "
           f"{g('resim_error_rad', '{:.2e}')} rad, joint rates {g('resim_error_rate', '{:.3g}')}"
           f" rad/s; impact {g('impact_error', '{:.1e}')}")
+    if "penetration_m" in s:
+        print(f"wall          deepest {s['penetration_m'] * 1e3:.2f} mm into it"
+              + (f" ({s['penetration_shape']})" if s.get("penetration_m") else ""))
+    if s.get("guesses"):
+        print("guesses       " + ", ".join(
+            f"{r['guess']} " + (f"{r['cot']:.4g}" if r["status"] == "optimal" else r["status"])
+            + f" ({r['iterations']} it)" for r in s["guesses"]) + f": {s.get('guess')} kept"
+              + f" ({s.get('multistart_seconds', 0.0):.1f} s in all)")
     if "certified" in s:
+        for line in _levels(s):
+            print(line)
         print(_certificate_line(s))
     print(f"saved         {folder}")
+
+
+def _levels(s: dict) -> list[str]:
+    """One line per refinement level of a certified run (docs/accuracy.md)."""
+    out = []
+    for lv in s.get("refinement", []):
+        head = (f"level {lv['level']:<7} {lv.get('n_variables')} variables, "
+                f"{lv.get('refined_segments', 0)} segments refined: {lv.get('status')}")
+        if lv.get("status") == "optimal":
+            head += (f", CoT {lv['cot']:.4g}, {lv.get('iterations')} it, "
+                     f"{lv.get('seconds', float('nan')):.1f} s")
+        if "joint_rate" in lv:
+            head += (f"; joint rates {lv['joint_rate']:.3g} rad/s, power "
+                     f"{lv['power']:+.1%}, force {lv['force']:.1e} N, wall "
+                     f"{lv['wall']:.1e} m; {lv.get('missed', 0)} segments over")
+        out.append(head)
+    return out
 
 
 def _certificate_line(s: dict) -> str:

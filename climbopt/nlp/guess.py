@@ -7,6 +7,9 @@
   landing holds it.
 - ``linear``: the body moves along a straight line at constant speed from the start pose to the
   final pose over the whole stride, joints held (velocities constant; the rest as ``default``).
+- ``best``: every strategy above, one after the other on the same NLP; the lowest CoT among the
+  optimal solves is kept (ties: the order above). The climb has several local optima, and no
+  single guess finds the best at every task (docs/accuracy.md, "The best local optimum").
 """
 
 from __future__ import annotations
@@ -51,6 +54,15 @@ def _linear(st, iph, frac):
 
 
 STRATEGIES = {"default": _smooth, "hold": _hold, "linear": _linear}
+#: the strategy that solves from every named one and keeps the best optimum
+#: (climbopt.runs.problem.Problem.solve)
+BEST = "best"
+
+
+def strategies(strategy: str) -> list[str]:
+    """The named strategies a spec's ``initial_guess.strategy`` solves from: all of
+    ``STRATEGIES`` in their order for ``"best"``, else the one named."""
+    return list(STRATEGIES) if strategy == BEST else [strategy]
 
 
 def apply_guess(strategy: str, st: StageStructure, backend) -> None:

@@ -18,7 +18,7 @@ from typing import Any
 
 from climbopt.errors import SpecError
 from climbopt.mechanics.model import Model
-from climbopt.nlp.guess import STRATEGIES
+from climbopt.nlp.guess import BEST, STRATEGIES
 from climbopt.plugin.interfaces import (
     Backend,
     Morphology,
@@ -101,9 +101,9 @@ def resolve(spec: Spec) -> Resolved:
     if spec.initial_guess.from_run is not None:
         check_warm_start(spec.initial_guess.from_run, model, phase_defs)
     strategy = spec.initial_guess.strategy
-    if strategy not in STRATEGIES:
+    if strategy not in STRATEGIES and strategy != BEST:
         raise SpecError("initial_guess.strategy", f"unknown strategy {strategy!r}; known: "
-                        f"{', '.join(STRATEGIES)}")
+                        f"{', '.join([*STRATEGIES, BEST])}")
     out = Resolved(spec, morph, model, seq, phase_defs,
                    reg.get("objective", spec.objective.name)(spec.objective.options),
                    tcls(spec.transcription.options), bcls)

@@ -54,10 +54,10 @@ class LimitsSpec:
     power_limit: Literal["per_actuator", "shared"] = "per_actuator"
     #: what stays out of the wall (x >= 0) while not in contact: the morphology's contact
     #: points (the paper: foot and tail tip) or every declared shape (body ellipse, knee, ...)
-    wall: Literal["contact_points", "shapes"] = "contact_points"
+    wall: Literal["contact_points", "shapes"] = "shapes"
     #: also impose the power and contact-force bounds at each torque piece's first point,
     #: under its own torque (where the forces jump with the torque), not only inside it
-    piece_starts: bool = False
+    piece_starts: bool = True
     force_min: dict[str, float] | None = None  # None: the morphology's defaults
     force_max: dict[str, float] | None = None
 
@@ -77,7 +77,7 @@ class PluginSection:
 
 @dataclass(frozen=True)
 class InitialGuessSpec:
-    strategy: str = "default"
+    strategy: str = "best"
     from_run: str | None = None  # TOML key: from
 
 
@@ -86,7 +86,11 @@ class AccuracySpec:
     """[accuracy]: the tolerances a certified answer meets along its re-simulated motion, and
     how far the state resolution may be refined to meet them (docs/accuracy.md)."""
 
-    certify: bool = False
+    #: "certified": certify, bounds at piece starts too, every shape out of the wall (the
+    #: defaults); "paper": the paper's reading, uncertified, bounds at the collocation points
+    #: only, foot and tail tip out of the wall (PAPER_MESH)
+    mesh: Literal["certified", "paper"] = "certified"
+    certify: bool = True
     body: float = opt.num(1e-4, "m", "body position, re-simulated against the NLP's nodes",
                           min=0.0, strict=True)
     joint_rate: float = opt.num(1.0, "rad/s", "joint rates, re-simulated against the nodes",
@@ -261,6 +265,7 @@ def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
     for key in data:
         if key not in SECTIONS:
             raise SpecError(key, f"unknown section; sections: {', '.join(SECTIONS)}")
+    data = _apply_mesh(data)
     exp = opt.build(ExperimentSpec, _table(data, "experiment"), "experiment")
     check_experiment_name(exp.name)
     task = opt.build(TaskSpec, _table(data, "task"), "task")
@@ -308,6 +313,29 @@ def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
     return Spec(exp, morph_spec, task, limits, phases, PluginSection(o_name, o_opts),
                 PluginSection(t_name, t_opts), PluginSection(b_name, b_opts), ig, sweep,
                 accuracy)
+
+
+#: what ``accuracy.mesh = "paper"`` sets, whatever the spec says otherwise: the paper's reading,
+#: solved once, uncertified, with the bounds of eq. 17 and the tail's push at the collocation
+#: points only and only the foot and the tail tip kept out of the wall (docs/accuracy.md,
+#: "Certified and paper-mesh answers"). The torque pieces stay the spec's (the paper: ten).
+PAPER_MESH: dict[str, dict[str, Any]] = {
+    "accuracy": {"certify": False},
+    "limits": {"wall": "contact_points", "piece_starts": False},
+}
+
+
+def _apply_mesh(data: dict[str, Any]) -> dict[str, Any]:
+    """Raw data with ``accuracy.mesh = "paper"``'s settings (PAPER_MESH) put in."""
+    acc = data.get("accuracy")
+    if not (isinstance(acc, dict) and acc.get("mesh") == "paper"):
+        return data
+    data = copy.deepcopy(data)
+    for sec, fields in PAPER_MESH.items():
+        table = data.setdefault(sec, {})
+        if isinstance(table, dict):  # otherwise reported by the section's own check
+            table.update(fields)
+    return data
 
 
 def _check_finite(node, path=""):

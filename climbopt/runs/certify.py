@@ -96,6 +96,10 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
         entry = {"level": level, "status": s["status"], "cot": s["cot"],
                  "iterations": s["iterations"], "n_variables": s["n_variables"],
                  "refined_segments": len(problem.refine), "seconds": time.perf_counter() - t0}
+        tries = s.get("level_attempts", [])
+        if tries:  # every iteration of the level, the nearby start's included
+            entry.update(iterations=sum(a["iterations"] for a in tries),
+                         starts="+".join(a["start"] for a in tries))
         if s["status"] != "optimal":
             history.append(entry)
             checks = []
@@ -120,8 +124,8 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
         finer_problem = Problem(spec, refine)
         x0 = interpolate_point(problem.structure, sol.arrays["nlp_x"], finer_problem.structure)
         t0 = time.perf_counter()
-        sol = finer_problem.solve({**finer_problem.backend.nearby_start(), **options},
-                                  warm_start={"x": x0})
+        sol = solve_level(finer_problem, x0, options,
+                          cap=max(NEARBY_CAP_MIN, history[0]["iterations"] // 2))
         problem = finer_problem
     sol.summary.update(
         certified=certified, refinement=history,
@@ -129,6 +133,34 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
                   "missed": [{"segment": f"{c.phase}/{c.seg}", "over": over}
                              for c, over in missed]})
     return problem, sol
+
+
+#: the fewest iterations a refinement level gets from the nearby start before the fallback
+NEARBY_CAP_MIN = 60
+
+
+def solve_level(problem: Problem, x0, options: dict[str, Any], cap: int) -> Solution:
+    """One refinement level from ``x0``, the previous optimum moved onto its NLP: first with
+    the backend's nearby start (a small first barrier), at most ``cap`` iterations; if that
+    does not reach an optimum, again from ``x0`` with the solver's own barrier. Neither start
+    wins everywhere (docs/accuracy.md, "Refining from the coarser level"): the nearby start
+    converged in 48 iterations where the plain one took 415 (dy = 40 mm), the plain one in 33
+    where the nearby one took 172 (the nominal climb). The summary's ``level_attempts`` lists
+    both (start, status, iterations, seconds)."""
+    near = problem.backend.nearby_start()
+    attempts = []
+    sol = None
+    for start, opts in (("nearby", {**options, **near, "max_iter": cap}), ("plain", options)):
+        if start == "nearby" and not near:
+            continue
+        sol = problem.solve(opts, warm_start={"x": x0})
+        s = sol.summary
+        attempts.append({"start": start, "status": s["status"], "iterations": s["iterations"],
+                         "seconds": s["solve_seconds"]})
+        if s["status"] == "optimal":
+            break
+    sol.summary["level_attempts"] = attempts
+    return sol
 
 
 def worst(checks: list[SegmentCheck]) -> dict[str, float]:

@@ -13,7 +13,7 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from climbopt.nlp.guess import apply_guess
+from climbopt.nlp.guess import apply_guess, strategies
 from climbopt.nlp.objective_context import ObjectiveContext
 from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import StageStructure
@@ -45,7 +45,7 @@ class Problem:
         if self.objective.separable:
             self.structure.objective_of = self._objective_of
         self.backend.bind_structure(self.structure)
-        apply_guess(spec.initial_guess.strategy, self.structure, self.backend)
+        apply_guess(strategies(spec.initial_guess.strategy)[0], self.structure, self.backend)
         self.checked: list[Checked] = []
         self.build_seconds = time.perf_counter() - t0
 
@@ -53,7 +53,29 @@ class Problem:
         return self.objective.expression(ObjectiveContext(self.structure, self.backend, stages))
 
     def solve(self, options: dict[str, Any] | None = None, warm_start=None) -> Solution:
-        return self.extract(self.backend.solve(options or {}, warm_start=warm_start))
+        """Solve from ``warm_start``, or cold from the spec's initial guess. For the guess
+        ``best`` every named strategy is solved in turn and the lowest-CoT optimum kept (ties:
+        the strategies' order); the summary's ``guesses`` lists each (``iterations`` and
+        ``solve_seconds`` are the kept solve's, ``multistart_seconds`` all of them)."""
+        names = strategies(self.spec.initial_guess.strategy)
+        if warm_start is not None or len(names) == 1:
+            return self.extract(self.backend.solve(options or {}, warm_start=warm_start))
+        tried, rows = [], []
+        for name in names:
+            apply_guess(name, self.structure, self.backend)
+            sol = self.extract(self.backend.solve(options or {}))
+            s = sol.summary
+            tried.append((sol, self.checked))
+            rows.append({"guess": name, "status": s["status"], "cot": s["cot"],
+                         "iterations": s["iterations"], "solve_seconds": s["solve_seconds"]})
+        ok = [(r["cot"], i) for i, r in enumerate(rows) if r["status"] == "optimal"]
+        best = min(ok)[1] if ok else 0
+        sol, self.checked = tried[best]
+        for i, r in enumerate(rows):
+            r["best"] = i == best
+        sol.summary.update(guesses=rows, guess=rows[best]["guess"],
+                           multistart_seconds=sum(r["solve_seconds"] for r in rows))
+        return sol
 
     def extract(self, res: BackendResult) -> Solution:
         """The Solution of a backend result; keeps every constraint block's checked values."""

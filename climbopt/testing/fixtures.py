@@ -23,6 +23,19 @@ MORPHOLOGY_SEGMENTS = 3
 MORPHOLOGY_JUMP_HEIGHTS = (0.04, 0.02)
 #: The reference plugins solve it in about 40 iterations; a failing plugin fails fast.
 SMALL_MAX_ITER = 300
+#: --set overrides for the paper's nominal reading solved once (``accuracy.mesh = "paper"`` at
+#: ten torque pieces from the ``default`` guess): the tests of everything but certification and
+#: the best-of-guesses default use it, one fast solve each
+PAPER_SETS = ("accuracy.mesh=paper", "initial_guess.strategy=default")
+PAPER_NOMINAL_SETS = (*PAPER_SETS, "phases.segments=10")
+#: the same as spec tables, and as TOML to append to a spec file
+PAPER_TABLES = {"accuracy": {"mesh": "paper"}, "initial_guess": {"strategy": "default"}}
+PAPER_TOML = '[accuracy]\nmesh = "paper"\n[initial_guess]\nstrategy = "default"\n'
+
+
+def cli_sets(sets) -> list[str]:
+    """``--set`` arguments for the command line from ``section.key=value`` strings."""
+    return [a for s in sets for a in ("--set", s)]
 #: The reference plugins a contract combines the plugin under test with (when registered).
 REFERENCE = {"morphology": "tail", "phases": "stance-flight-stance", "objective": "cot",
              "transcription": "collocation", "backend": "casadi"}
@@ -101,6 +114,10 @@ def small_spec(segments: int = SMALL_SEGMENTS, jump_height: float | None = None,
         "objective": {"name": chosen["objective"]},
         "transcription": {"name": chosen["transcription"]},
         "backend": {"name": chosen["backend"]},
+        # a plugin's contract is checked at the paper's mesh from one named guess (one fast
+        # solve); certification and the best-of-guesses default have tests of their own
+        "accuracy": {"mesh": "paper"},
+        "initial_guess": {"strategy": "default"},
     }
     return validate(data)
 

@@ -146,8 +146,9 @@ def good_solution(tmp_path_factory):
 
     from climbopt.problem.resolve import load_spec
     from climbopt.runs.problem import Problem
+    from climbopt.testing.fixtures import PAPER_SETS
 
-    small = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
+    small = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
     sol = Problem(load_spec(NOMINAL, small)).solve({"print_level": 0})
     folder = tmp_path_factory.mktemp("good")
     sol.save(folder)

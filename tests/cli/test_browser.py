@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from climbopt.cli import main
+from climbopt.testing.fixtures import PAPER_SETS, cli_sets
 from climbopt.tracking.ui import free_port, start_server, stop_server
 
 REPO = Path(__file__).resolve().parents[2]
@@ -84,7 +85,8 @@ def fresh_run(tmp_path, monkeypatch):
     monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
     code = main(["run", str(NOMINAL), "--out", str(tmp_path / "run"),
                  "--set", "phases.segments=4", "--set", "task.jump_height=0.04",
-                 "--set", "task.stride_time=0.14", "--set", "experiment.name=browser-test"])
+                 "--set", "task.stride_time=0.14", "--set", "experiment.name=browser-test",
+                 *cli_sets(PAPER_SETS)])
     assert code == 0
     from climbopt.tracking.store import client
 

@@ -9,9 +9,10 @@ import pytest
 
 from climbopt.cli import main
 from climbopt.studies.compare import XCHECK_RTOL
+from climbopt.testing.fixtures import PAPER_SETS, cli_sets
 
 SMALL = ["--set", "phases.segments=4", "--set", "task.jump_height=0.04",
-         "--set", "task.stride_time=0.14"]
+         "--set", "task.stride_time=0.14", *cli_sets(PAPER_SETS)]
 
 
 @pytest.fixture(scope="module")

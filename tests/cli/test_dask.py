@@ -21,10 +21,11 @@ pytest.importorskip("distributed")
 from climbopt.cli import main  # noqa: E402
 from climbopt.errors import SpecError  # noqa: E402
 from climbopt.studies.executor import DaskExecutor, is_worker_death  # noqa: E402
+from climbopt.testing.fixtures import PAPER_TOML  # noqa: E402
 
 SPEC = ('[experiment]\nname = "sweep3dask"\n[task]\nstride_time = 0.14\n'
         '[phases]\nsegments = 4\n'
-        '[sweep]\n"task.jump_height" = [0.03, 0.04, 0.05]\n')  # all three feasible
+        '[sweep]\n"task.jump_height" = [0.03, 0.04, 0.05]\n' + PAPER_TOML)  # all three feasible
 SAME = ("index", "chain", "warm_from", "task.jump_height", "status", "cot", "iterations")
 
 

@@ -19,10 +19,12 @@ from pathlib import Path
 
 import pytest
 
+from climbopt.testing.fixtures import PAPER_SETS, cli_sets
+
 ROOT = Path(__file__).resolve().parents[2]
 NOMINAL = str(ROOT / "runs" / "nominal.toml")
 SMALL = ["--set", "phases.segments=3", "--set", "task.jump_height=0.04",
-         "--set", "task.stride_time=0.14"]
+         "--set", "task.stride_time=0.14", *cli_sets(PAPER_SETS)]
 CLI = [sys.executable, "-m", "climbopt.cli"]
 
 

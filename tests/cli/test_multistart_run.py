@@ -7,9 +7,11 @@ import csv
 import json
 
 from climbopt.cli import main
+from climbopt.testing.fixtures import PAPER_SETS, cli_sets
 
 SMALL = ["--set", "phases.segments=4", "--set", "task.jump_height=0.04",
-         "--set", "task.stride_time=0.14", "--set", "experiment.name=multistart"]
+         "--set", "task.stride_time=0.14", "--set", "experiment.name=multistart",
+         *cli_sets(PAPER_SETS)]
 
 
 def test_multistart_run_keeps_the_best_and_logs_every_guess(tmp_path, monkeypatch):

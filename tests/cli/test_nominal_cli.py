@@ -11,8 +11,11 @@ import pytest
 
 from climbopt.cli import main
 from climbopt.runs.problem import Problem
+from climbopt.testing.fixtures import PAPER_NOMINAL_SETS, cli_sets
 
 NOMINAL = "runs/nominal.toml"
+# the paper's reading of the nominal climb, one fast solve (the certified main job: test_main_job)
+PAPER = cli_sets(PAPER_NOMINAL_SETS)
 
 
 @pytest.fixture
@@ -31,7 +34,7 @@ def _runs(c, name="nominal"):
 
 def test_cli_run_end_to_end(store, tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", NOMINAL, "--out", str(out)]) == 0
+    assert main(["run", NOMINAL, "--out", str(out), *PAPER]) == 0
     printed = capsys.readouterr().out
     assert "optimal" in printed and "CoT" in printed
     for f in ("solution.npz", "summary.json", "ipopt.log", "active_constraints.json",
@@ -79,7 +82,7 @@ def test_exit_2_writes_nothing(store, tmp_path, args, capsys):
 def test_exit_3_max_iterations_is_saved_and_tracked(store, tmp_path):
     out = tmp_path / "run"
     code = main(["run", NOMINAL, "--out", str(out), "--no-figures",
-                 "--set", "backend.options.max_iter=3"])
+                 "--set", "backend.options.max_iter=3", *PAPER])
     assert code == 3
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "max_iterations" and s["success"] is False
@@ -93,7 +96,7 @@ def test_exit_3_physically_impossible_jump_is_infeasible(store, tmp_path):
     out = tmp_path / "run"
     code = main(["run", NOMINAL, "--out", str(out), "--no-figures",
                  "--set", "task.jump_height=0.12", "--set", "task.stride_time=0.14",
-                 "--set", "phases.segments=4"])
+                 "--set", "phases.segments=4", *PAPER])
     assert code == 3
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "infeasible"
@@ -118,7 +121,7 @@ def test_interrupted_run_is_recorded_killed(store, tmp_path, monkeypatch):
 
     monkeypatch.setattr(Problem, "solve", interrupted)
     out = tmp_path / "run"
-    assert main(["run", NOMINAL, "--out", str(out), "--no-figures"]) == 3
+    assert main(["run", NOMINAL, "--out", str(out), "--no-figures", *PAPER]) == 3
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "killed" and s["complete"] is False
     (run,) = _runs(store)

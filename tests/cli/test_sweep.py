@@ -6,13 +6,14 @@ from __future__ import annotations
 import csv
 
 from climbopt.cli import main
+from climbopt.testing.fixtures import PAPER_TOML
 
 
 def _sweep_file(tmp_path):
     p = tmp_path / "s.toml"
     p.write_text('[experiment]\nname = "sweep3"\n[task]\nstride_time = 0.14\n'
                  '[phases]\nsegments = 4\n'
-                 '[sweep]\n"task.jump_height" = [0.03, 0.04, 0.12]\n')
+                 '[sweep]\n"task.jump_height" = [0.03, 0.04, 0.12]\n' + PAPER_TOML)
     return p
 
 

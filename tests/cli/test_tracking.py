@@ -21,9 +21,10 @@ from climbopt.studies.executor import RenewingPool, is_worker_death
 from climbopt.studies.sweep import exit_code, run_sweep
 from climbopt.studies.sweep_plan import plan
 from climbopt.testing.faults import answer, die, die_on
+from climbopt.testing.fixtures import PAPER_TABLES, PAPER_TOML
 from climbopt.tracking.store import client
 
-BASE = {"task": {"stride_time": 0.14}, "phases": {"segments": 3}}
+BASE = {"task": {"stride_time": 0.14}, "phases": {"segments": 3}, **PAPER_TABLES}
 METRICS = ("cot", "iterations", "solve_seconds", "build_seconds", "max_violation",
            "resim_error_m", "resim_error_rad", "impact_error", "flight_fraction")
 
@@ -175,7 +176,8 @@ def test_external_sigkill_of_a_worker_loses_no_point(tmp_path):
     # segments; 0.10-0.13 m end infeasible after 100-300 iterations): the kill lands mid-sweep
     spec.write_text('[experiment]\nname = "sigkill"\n[task]\nstride_time = 0.14\n'
                     '[phases]\nsegments = 10\n'
-                    '[sweep]\n"task.jump_height" = [0.04, 0.05, 0.10, 0.11, 0.12, 0.13]\n')
+                    '[sweep]\n"task.jump_height" = [0.04, 0.05, 0.10, 0.11, 0.12, 0.13]\n'
+                    + PAPER_TOML)
     env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}"}
     proc = subprocess.Popen([sys.executable, "-m", "climbopt.cli", "sweep", str(spec), "--out",
                              str(tmp_path / "out"), "--jobs", "2"], env=env,

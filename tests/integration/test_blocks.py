@@ -19,9 +19,10 @@ from climbopt.problem.resolve import load_spec, validate
 from climbopt.problem.spec import apply_overrides, read_toml
 from climbopt.runs.problem import Problem
 from climbopt.studies.compare import pair_data
+from climbopt.testing.fixtures import PAPER_SETS
 
 NOMINAL = str(Path(__file__).resolve().parents[2] / "runs" / "nominal.toml")
-SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
+SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
 NAMES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l"}
 SEGMENTWISE = [n for n in registry().names("transcription")
                if n in ("collocation", "multiple_shooting")]

@@ -12,8 +12,9 @@ from climbopt.runs.certify import certify, check
 from climbopt.runs.verify import resimulate
 
 NOMINAL = "runs/nominal.toml"
+# the defaults (certified, every shape out of the wall, bounds at piece starts) from one guess
 SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14",
-         "backend.options.print_level=0"]
+         "backend.options.print_level=0", "initial_guess.strategy=default"]
 # loose enough for one refinement of the small fixture, tight enough that its coarse answer
 # misses them (joint rates 82 rad/s off at one interval per torque piece, 38 at two)
 LOOSE = ["accuracy.certify=true", "accuracy.joint_rate=50", "accuracy.body=1e-4",
@@ -93,3 +94,25 @@ def test_the_refinement_history_is_logged_as_steps(tmp_path, monkeypatch):
     assert [m.step for m in sorted(hist, key=lambda m: m.step)] == [0, 1]
     assert [m.value for m in sorted(hist, key=lambda m: m.step)] == pytest.approx(
         [lv["cot"] for lv in levels])
+
+
+def test_the_default_guess_is_the_best_of_the_named_ones():
+    """``initial_guess.strategy = "best"`` (the default) solves from every named strategy and
+    keeps the lowest CoT: no worse than any of them solved on its own."""
+    from climbopt.nlp.guess import STRATEGIES
+    from climbopt.problem.spec import Spec
+    from climbopt.runs.problem import Problem
+
+    sets = [s for s in SMALL if not s.startswith("initial_guess")] + ["accuracy.mesh=paper"]
+    spec = load_spec(NOMINAL, sets)
+    assert spec.initial_guess.strategy == Spec().initial_guess.strategy == "best"
+    best = Problem(spec).solve().summary
+    alone = {}
+    for name in STRATEGIES:
+        s = Problem(load_spec(NOMINAL, sets + [f"initial_guess.strategy={name}"])).solve().summary
+        alone[name] = s["cot"] if s["status"] == "optimal" else np.inf
+    assert best["status"] == "optimal"
+    assert best["cot"] <= min(alone.values()) + 1e-9, (best["cot"], alone)
+    rows = {r["guess"]: r for r in best["guesses"]}
+    assert set(rows) == set(STRATEGIES) and sum(r["best"] for r in rows.values()) == 1
+    assert rows[best["guess"]]["cot"] == pytest.approx(best["cot"])

@@ -23,11 +23,11 @@ from climbopt.errors import SpecError
 from climbopt.problem.resolve import load_spec, validate
 from climbopt.problem.spec import read_toml
 from climbopt.runs.problem import Problem
-from climbopt.testing.fixtures import SMALL_SEGMENTS, SMALL_TASK
+from climbopt.testing.fixtures import PAPER_NOMINAL_SETS, PAPER_SETS, SMALL_SEGMENTS, SMALL_TASK
 
 NOMINAL = "runs/nominal.toml"
 SMALL = [f"phases.segments={SMALL_SEGMENTS}", f"task.jump_height={SMALL_TASK['jump_height']}",
-         f"task.stride_time={SMALL_TASK['stride_time']}"]
+         f"task.stride_time={SMALL_TASK['stride_time']}", *PAPER_SETS]
 
 
 def _pair(sets):
@@ -116,7 +116,7 @@ def test_cold_and_warm_barrier_defaults():
 
 
 def test_nominal_warm_from_ipopt_same_cot():
-    pi, pf = _pair([])
+    pi, pf = _pair(list(PAPER_NOMINAL_SETS))
     si = pi.solve({"print_level": 0})
     sf = pf.solve({"max_iter": 300}, warm_start={"x": si.arrays["nlp_x"]})
     assert sf.summary["status"] == "optimal", sf.summary["return_status"]

@@ -18,6 +18,7 @@ from climbopt.problem.resolve import load_spec
 from climbopt.runs.problem import Problem
 from climbopt.runs.solution import Solution
 from climbopt.runs.verify import resimulate
+from climbopt.testing.fixtures import PAPER_NOMINAL_SETS
 
 NOMINAL = "runs/nominal.toml"
 TOL = 1e-6  # SI
@@ -25,7 +26,7 @@ TOL = 1e-6  # SI
 
 @pytest.fixture(scope="module")
 def solved():
-    problem = Problem(load_spec(NOMINAL))
+    problem = Problem(load_spec(NOMINAL, PAPER_NOMINAL_SETS))
     sol = problem.solve({"print_level": 0})
     return problem, sol
 

@@ -16,9 +16,10 @@ from climbopt.problem.spec import apply_overrides, read_toml
 from climbopt.runs.problem import Problem
 from climbopt.runs.verify import resimulate
 from climbopt.studies.compare import pair_data
+from climbopt.testing.fixtures import PAPER_NOMINAL_SETS, PAPER_SETS
 
 NOMINAL = "runs/nominal.toml"
-SMALL = ["phases.segments=4", "task.jump_height=0.04", "task.stride_time=0.14"]
+SMALL = ["phases.segments=4", "task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
 TOL = 1e-6
 PAIRS = [(t, b) for t in registry().names("transcription") for b in registry().names("backend")]
 
@@ -67,7 +68,7 @@ def test_same_transcription_same_optimum_on_every_backend(small_solutions):
 @pytest.mark.slow
 @pytest.mark.parametrize("t,b", PAIRS, ids=[f"{t}-{b}" for t, b in PAIRS])
 def test_pair_nominal(t, b):
-    problem, sol = _solve(t, b, ())
+    problem, sol = _solve(t, b, PAPER_NOMINAL_SETS)
     _check(problem, sol, 1e-3)
 
 

@@ -8,8 +8,9 @@ import pytest
 
 from climbopt.problem.resolve import load_spec
 from climbopt.runs.runner import run
+from climbopt.testing.fixtures import PAPER_SETS
 
-EASY = ["task.jump_height=0.04", "task.stride_time=0.14"]
+EASY = ["task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
 
 
 def _solve(path, tmp, name, extra=()):

@@ -13,9 +13,10 @@ from scipy.integrate import solve_ivp
 from climbopt.problem.resolve import load_spec
 from climbopt.runs import verify
 from climbopt.runs.problem import Problem
+from climbopt.testing.fixtures import PAPER_SETS
 
 NOMINAL = str(Path(__file__).resolve().parents[2] / "runs" / "nominal.toml")
-SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
+SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
 
 
 @pytest.fixture(scope="module")

@@ -96,7 +96,7 @@ def test_closing_rows_and_ownership(built):
     for s in st.segments():
         ph = st.ocp.phases[s.phase]
         walls = [c for c in s.constraints if c.tag == f"{ph.name}/{s.seg}/wall"]
-        assert len(walls) == (1 if s.seg > 0 and ph.free_wall_points else 0)
+        assert len(walls) == (1 if s.seg > 0 and ph.clearance else 0)
 
 
 def test_quadrature_weights_fill_each_step(built):
@@ -175,10 +175,11 @@ def test_ellipse_clearance_is_the_leftmost_point():
 
 
 def test_wall_shapes_switch():
-    """limits.wall = "shapes" keeps every linked point and the body ellipse out of the wall in
-    the phases where they are free; the paper's reading keeps the contact points only."""
-    paper = Problem(_small()).ocp.phases
-    shapes = Problem(_small(limits={"wall": "shapes"})).ocp.phases
+    """limits.wall = "shapes" (the default) keeps every linked point and the body ellipse out
+    of the wall in the phases where they are free; the paper's reading keeps the contact
+    points only."""
+    paper = Problem(_small(limits={"wall": "contact_points"})).ocp.phases
+    shapes = Problem(_small()).ocp.phases  # the default
     assert [p.clearance for p in paper] == [p.free_wall_points for p in paper]
     push, flight, _ = shapes
     assert "ellipse:body" in push.clearance and "knee" in push.clearance
