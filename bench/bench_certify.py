@@ -3,10 +3,12 @@ each level's CoT, iterations, variables, seconds and worst figures.
 
     .venv/bin/python bench/bench_certify.py                 # the small fixture, 40 mm, nominal
     .venv/bin/python bench/bench_certify.py --only small    # one of: small, 40mm, nominal
-    .venv/bin/python bench/bench_certify.py --set limits.piece_starts=false
+    .venv/bin/python bench/bench_certify.py --set initial_guess.strategy=default
 
-Every point runs with ``[accuracy] certify = true`` and ``[limits] piece_starts = true`` unless
-``--set`` says otherwise. Prints a markdown table per point; nothing is written or tracked.
+Every point runs with the defaults (certified, every shape out of the wall, bounds at piece
+starts, the best of the named guesses) unless ``--set`` says otherwise; ``nominal`` is
+runs/nominal.toml as it is (40 torque pieces per phase), the others have 3 and 10. Prints a
+markdown table per point; nothing is written or tracked.
 """
 
 from __future__ import annotations
@@ -16,10 +18,10 @@ import time
 
 POINTS = {
     "small": ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"],
-    "40mm": ["task.jump_height=0.04", "task.stride_time=0.14"],
+    "40mm": ["phases.segments=10", "task.jump_height=0.04", "task.stride_time=0.14"],
     "nominal": [],
 }
-BASE = ["accuracy.certify=true", "limits.piece_starts=true", "backend.options.print_level=0"]
+BASE = ["backend.options.print_level=0"]
 
 
 def run(name: str, extra: list[str]) -> None:

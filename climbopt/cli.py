@@ -151,6 +151,9 @@ def _levels(s: dict) -> list[str]:
 def _certificate_line(s: dict) -> str:
     """One line on a certified run: met or not, after how many levels, the worst figures."""
     a, levels = s.get("accuracy", {}), len(s.get("refinement", []))
+    if s.get("status") != "optimal" and "body" not in a:
+        return (f"certified     no: level {levels - 1} ended {s.get('status')}, so there is no "
+                "answer to check")
     worst = (f"body {a.get('body', float('nan')):.1e} m, joint rates "
              f"{a.get('joint_rate', float('nan')):.3g} rad/s, power "
              f"{a.get('power', float('nan')):+.1%} of its bound, force "

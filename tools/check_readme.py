@@ -24,6 +24,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?%?")
 TINY = 1e-12
+#: the README's compare command: the paper's reading of the nominal climb from one guess
+PAPER = ["--set", "accuracy.mesh=paper", "--set", "phases.segments=10",
+         "--set", "initial_guess.strategy=default"]
 
 
 def nominal_block(readme: str) -> list[str]:
@@ -155,14 +158,14 @@ def main(argv=None) -> int:
                          "--out", str(Path(tmp) / "nominal")])
         problems += diff_lines(quoted, out.splitlines(), args.time_factor)
         if args.compare:
-            printed = _climbopt(["compare", "runs/nominal.toml", "--no-track",
+            printed = _climbopt(["compare", "runs/nominal.toml", *PAPER, "--no-track",
                                  "--no-cross-check", "--out", str(Path(tmp) / "compare")])
             problems += diff_compare(table, printed, args.time_factor)
     if problems:
         print("README.md disagrees with what the commands print:\n" + "\n".join(problems))
         return 1
     print("README.md agrees with `climbopt run runs/nominal.toml`"
-          + (" and `climbopt compare runs/nominal.toml`" if args.compare else ""))
+          + (" and `climbopt compare runs/nominal.toml` (paper's reading)" if args.compare else ""))
     return 0
 
 

@@ -45,6 +45,11 @@ def why(summary: dict[str, Any], folder: Path | str | None = None) -> list[str]:
     if rs and rs != "exception":
         cause = CAUSES.get(rs, "see the solver log")
         lines.append(f"why           {rs}: {cause}")
+        limits = (summary.get("spec") or {}).get("limits") or {}
+        if status == "infeasible" and limits.get("wall") == "shapes":
+            lines.append("              every declared shape (the body, every joint) is kept out "
+                         "of the wall; --set accuracy.mesh=paper keeps the foot and the tail "
+                         "tip only, as the paper does (docs/accuracy.md, \"The wall\")")
     if msg:
         first, _, rest = msg.partition("Install")
         lines.append(f"why           {first.strip().rstrip(';').strip()}")
