@@ -241,10 +241,26 @@ def _validate(args) -> int:
                                   "warm_from": p.warm_from} for p in pl.points]}
         comments["sweep"] = (f"the sweep's {len(pl.points)} points (warm_from: the point "
                              "each starts from)")
-    mcls = type(resolve(spec).morphology)
+    morph = resolve(spec).morphology
+    mcls = type(morph)
     notes = {f"morphology.params.{k}": p.unit for k, p in getattr(mcls, "params", {}).items()}
+    _resolved_pose(d, notes, spec, morph, model)
     print(dumps(d, comments, notes), end="")
     return 0
+
+
+def _resolved_pose(d, notes, spec, morph, model) -> None:
+    """The start pose's parameters and the damped joints as resolved (defaults filled in)."""
+    from climbopt.mechanics.derive import damped_joints
+    from climbopt.mechanics.pose import pose_values
+
+    declared = getattr(morph, "pose_params", None) or {}
+    if declared and not isinstance(spec.morphology.pose, tuple):
+        d["morphology"]["pose"] = pose_values(morph, spec.morphology.pose)
+        notes["morphology.pose"] = ("the start pose's parameters (" + ", ".join(
+            f"{k} {p.unit}" for k, p in declared.items()) + "), solved for q")
+    if spec.morphology.damped is None:
+        d["morphology"]["damped"] = list(damped_joints(model.sym.decl))
 
 
 def _run(args) -> int:

@@ -54,6 +54,11 @@ def check_value(value: Any, tp, field: str, meta: typing.Mapping | None = None) 
         args = get_args(tp)
         if value is None and type(None) in args:
             return None
+        others = [a for a in args if a is not type(None)]
+        if (len(others) == 1 and isinstance(value, (dict, list, tuple))
+                and get_origin(others[0]) in (dict, tuple, list)):
+            # a table or list for ``X | None``: X's own message, naming the entry at fault
+            return check_value(value, others[0], field, meta)
         errors = []
         for a in args:
             if a is type(None):

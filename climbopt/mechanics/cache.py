@@ -33,14 +33,17 @@ def cache_dir() -> Path | None:
     return Path(v) if v else Path.home() / ".cache" / "climbopt"
 
 
-def declaration_key(morph: Any, coordinates: tuple[str, ...], decl: Any) -> str:
+def declaration_key(morph: Any, coordinates: tuple[str, ...], decl: Any,
+                    pose_names: tuple[str, ...] = ()) -> str:
     """A hash of what ``morph`` declares: its name, class, options, coordinates, parameter
-    names and declaration (symbolic in the parameters), the climbopt and CasADi versions."""
+    names (and pose parameter names) and declaration (symbolic in the parameters, with the
+    damping it is derived with), the climbopt and CasADi versions."""
     from climbopt import __version__
 
     text = "|".join([morph.name, type(morph).__module__, type(morph).__qualname__,
                      repr(getattr(morph, "options", None)), str(tuple(coordinates)),
-                     str(tuple(morph.params)), repr(decl), __version__, ca.__version__])
+                     str(tuple(morph.params)), str(tuple(pose_names)), repr(decl),
+                     __version__, ca.__version__])
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 

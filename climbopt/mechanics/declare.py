@@ -23,6 +23,7 @@ joint, in the order the declaration lists the joints. The start pose may be decl
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -34,6 +35,7 @@ class Param:
     """A physical parameter: default value (SI), unit and meaning.
 
     ``lower`` is the smallest admissible value; ``strict`` makes it exclusive (masses, lengths).
+    ``upper`` is the largest (inclusive; a start-pose parameter's declared range).
     """
 
     value: float
@@ -41,6 +43,7 @@ class Param:
     doc: str = ""
     lower: float = 0.0
     strict: bool = True
+    upper: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -107,6 +110,10 @@ class Target:
 @dataclass(frozen=True)
 class Pose:
     """The documented start pose as targets the core solves for q (climbopt.mechanics.pose).
+
+    A target's value may be an expression of the morphology's pose parameters
+    (``Morphology.pose_params``, passed to ``declare`` with the physical parameters), so that
+    the spec can set the pose by its physical meaning (``[morphology] pose = { body_x = ... }``).
 
     ``seed`` gives initial values of coordinates (by name, SI; the others start at 0): the
     solution found is the one the damped Newton iteration reaches from it, so the seed chooses

@@ -65,14 +65,23 @@ class SymbolicModel(Residuals):
     """The derived model of one morphology class (and options), independent of parameter
     values."""
 
-    def __init__(self, morph: Morphology):
+    def __init__(self, morph: Morphology, damped: tuple[str, ...] | None = None):
         self.morph = morph
         self.name = morph.name
         self.param_names: tuple[str, ...] = tuple(morph.params)
         self.p = ca.SX.sym("p", len(self.param_names))
         pd = {n: self.p[i] for i, n in enumerate(self.param_names)}
-        decl = morph.declare(pd)
+        # the start pose's parameters: symbols of their own, used only by the pose targets
+        self.pose_names: tuple[str, ...] = tuple(getattr(morph, "pose_params", {}) or {})
+        clash = [n for n in self.pose_names if n in pd]
+        if clash:
+            raise ValueError(f"morphology {morph.name!r}: pose parameter {clash[0]!r} is also a "
+                             "physical parameter; give them distinct names")
+        self.pose_p = ca.SX.sym("pose", len(self.pose_names))
+        pd.update({n: self.pose_p[i] for i, n in enumerate(self.pose_names)})
+        decl = with_damping(morph, morph.declare(pd), damped)
         self.decl = decl
+        self.damped = damped
         self.coordinates: tuple[str, ...] = derive_coordinates(morph, decl)
         n = self.n = len(self.coordinates)
         q = ca.SX.sym("q", n)
@@ -89,7 +98,8 @@ class SymbolicModel(Residuals):
             frames[j.child.name] = (_apply_frame(po, pa, j.at), pa + q[3 + i])
             self.bodies.append(j.child)
         self.frames = frames
-        self.declaration_key = cache.declaration_key(morph, self.coordinates, decl)
+        self.declaration_key = cache.declaration_key(morph, self.coordinates, decl,
+                                                     self.pose_names)
         derived = cache.load(self)
         self.from_disk_cache = derived is not None
         if derived is None:
@@ -212,6 +222,28 @@ class SymbolicModel(Residuals):
         return f
 
 
+def damped_joints(decl) -> tuple[str, ...]:
+    """The joints a declaration damps (a damping that is not structurally zero)."""
+    return tuple(j.name for j in decl.joints if not ca.SX(j.damping).is_zero())
+
+
+def with_damping(morph: Morphology, decl, damped: tuple[str, ...] | None):
+    """``decl`` with only the joints in ``damped`` keeping their declared damping (eq. 4-5); the
+    others undamped. None: as declared. A name that is no damped joint is a ValueError."""
+    if damped is None:
+        return decl
+    import dataclasses
+
+    known = damped_joints(decl)
+    for name in damped:
+        if name not in known:
+            raise ValueError(f"morphology {morph.name!r} damps no joint {name!r}; its damped "
+                             f"joints: {', '.join(known) or 'none'}")
+    joints = tuple(j if j.name in damped else dataclasses.replace(j, damping=0.0)
+                   for j in decl.joints)
+    return dataclasses.replace(decl, joints=joints)
+
+
 def declaration_hash(morph: Morphology) -> str:
     """A hash of what a morphology declares (used to key caches): its name, class, options,
     coordinates, parameter names and declaration (with symbolic parameters), the climbopt and
@@ -219,10 +251,12 @@ def declaration_hash(morph: Morphology) -> str:
     return symbolic_model(morph).declaration_key[:16]
 
 
-def symbolic_model(morph: Morphology) -> SymbolicModel:
-    """The derived model of ``morph``'s class and options, derived once per process."""
+def symbolic_model(morph: Morphology, damped: tuple[str, ...] | None = None) -> SymbolicModel:
+    """The derived model of ``morph``'s class and options (with only the joints ``damped``
+    damped, if given; ``[morphology] damped``), derived once per process."""
     key = (type(morph).__module__, type(morph).__qualname__,
-           repr(getattr(morph, "options", None)))
+           repr(getattr(morph, "options", None)),
+           None if damped is None else tuple(sorted(set(damped))))
     if key not in _CACHE:
-        _CACHE[key] = SymbolicModel(morph)
+        _CACHE[key] = SymbolicModel(morph, None if damped is None else key[-1])
     return _CACHE[key]

@@ -42,9 +42,12 @@ def resolve_params(morph: Morphology, overrides: Mapping[str, float],
 class Model:
     """Numeric view of a derived morphology at fixed parameters (SI)."""
 
-    def __init__(self, morph: Morphology, overrides: Mapping[str, float] | None = None):
+    def __init__(self, morph: Morphology, overrides: Mapping[str, float] | None = None,
+                 damped: Sequence[str] | None = None):
+        """``damped``: the joints that keep their declared damping (None: all, as declared)."""
         self.morph = morph
-        self.sym: SymbolicModel = symbolic_model(morph)
+        self.sym: SymbolicModel = symbolic_model(morph, None if damped is None
+                                                 else tuple(damped))
         self.params = resolve_params(morph, overrides or {})
         self.name = morph.name
         self.coordinates = self.sym.coordinates
@@ -77,13 +80,14 @@ class Model:
         return "N m" if self.sym.contact_kind[constraint] == "angle" else "N"
 
     # -- the public numeric API -------------------------------------------------------------
-    def default_pose(self) -> np.ndarray:
-        """q of the morphology's start pose: its own, or solved from its declared targets."""
-        q = self.morph.default_pose(self.params)
+    def default_pose(self, pose: Mapping[str, float] | None = None) -> np.ndarray:
+        """q of the morphology's start pose: its own, or solved from its declared targets with
+        the pose parameters ``pose`` (name -> value; the others at their defaults)."""
+        q = self.morph.default_pose(self.params) if not pose else None
         if q is None:
             from climbopt.mechanics.pose import solve_pose
 
-            q = solve_pose(self.morph, self.params)
+            q = solve_pose(self.morph, self.params, pose)
         return np.asarray(q, dtype=float)
 
     def _f(self, name, *args):
@@ -116,6 +120,19 @@ class Model:
                 raise KeyError(f"unknown contact constraint {c!r}; known: "
                                f"{', '.join(self.contacts)}")
         return self.sym.rows(tuple(constraints))
+
+    def friction_contacts(self, point: str) -> tuple[str, str]:
+        """The (normal, tangent) contact constraints of a friction cone at ``point``: its x and
+        its y contact (``limits.friction``); a ValueError when it lacks one."""
+        decl = self.sym.decl.contacts
+        by_kind = {c.kind: c.name for c in decl if c.target == point}
+        if "x" not in by_kind or "y" not in by_kind:
+            both = sorted({c.target for c in decl if c.kind == "x"
+                           and any(d.target == c.target and d.kind == "y" for d in decl)})
+            raise ValueError(f"morphology {self.name!r} holds no point {point!r} in both x and "
+                             f"y (a cone needs a normal and a tangential contact); points it "
+                             f"holds so: {', '.join(both) or 'none'}")
+        return by_kind["x"], by_kind["y"]
 
     def constraint_values(self, q, constraints: Sequence[str]) -> np.ndarray:
         return self._f("c", q).ravel()[self._rows(constraints)]

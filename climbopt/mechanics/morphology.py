@@ -33,6 +33,11 @@ class Morphology(ABC):
     #: Optional: q's names, checked against the declaration (None: derived).
     coordinates: ClassVar[tuple[str, ...] | None] = None
     params: ClassVar[dict[str, Param]]
+    #: The start pose's physical parameters (name -> default, unit and admissible range
+    #: ``lower``..``upper``): ``declare`` receives them as symbols beside ``params`` and may use
+    #: them only in its ``Pose`` targets; the spec sets them (``[morphology] pose = {...}``) and
+    #: the core solves q from the targets (climbopt.mechanics.pose).
+    pose_params: ClassVar[dict[str, Param]] = {}
     #: Default contact-force bounds (N or N m) keyed by constraint name; the spec may override.
     force_min: ClassVar[dict[str, float]] = {}
     force_max: ClassVar[dict[str, float]] = {}
@@ -42,7 +47,8 @@ class Morphology(ABC):
 
     @abstractmethod
     def declare(self, p: Mapping[str, Any]) -> Declaration:
-        """Return the declaration, with parameters ``p`` (name -> CasADi SX symbol)."""
+        """Return the declaration, with parameters ``p`` (name -> CasADi SX symbol; the names
+        of ``params`` and of ``pose_params``)."""
 
     def default_pose(self, params: Mapping[str, float]) -> np.ndarray | None:
         """q of the documented start pose (SI, contacts on the wall) for numeric ``params``, or

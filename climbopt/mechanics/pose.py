@@ -6,7 +6,9 @@ tip on the wall x = 0, the body centre at x = 15 mm, the body upright, ...). The
     r(q, p) = [t_k(q, p) - v_k(p)]_k = 0
 
 for q, with t_k the targeted point coordinate (world frame, m) or body angle (rad) as derived
-from the declaration (climbopt.mechanics.derive) and v_k the declared values. The iteration is
+from the declaration (climbopt.mechanics.derive) and v_k the declared values (numbers, or
+expressions of the parameters and of the morphology's pose parameters, ``pose_params``: the
+body's distance from the wall, its pitch, the foot's height, ... set by the spec). The iteration is
 Newton's method with minimum-norm least-squares steps dq = -J^+ r (J = dr/dq by CasADi AD; this
 is Gauss-Newton when r has more rows than q, and keeps the step small when it has fewer) and a
 backtracking line search on |r|, from a deterministic seed. A declared ``sign`` hint chooses
@@ -18,11 +20,13 @@ morphology and the target missed by the most.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import casadi as ca
 import numpy as np
 
+from climbopt.errors import SpecError
 from climbopt.mechanics.declare import Pose
 
 TOL = 1e-12  # largest accepted residual (m or rad)
@@ -61,7 +65,7 @@ def _residual_function(sm) -> ca.Function:
             raise ValueError(f"morphology {sm.name!r}: pose sign of {c!r} must be +1 or -1; "
                              f"got {s!r}")
     r = ca.vertcat(*rows)
-    sm._fn["pose"] = ca.Function("pose", [sm.q, sm.p], [r, ca.jacobian(r, sm.q)])
+    sm._fn["pose"] = ca.Function("pose", [sm.q, sm.p, sm.pose_p], [r, ca.jacobian(r, sm.q)])
     return sm._fn["pose"]
 
 
@@ -90,12 +94,13 @@ def _wrap(q: np.ndarray) -> np.ndarray:
     return q
 
 
-def _newton(fn: ca.Function, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _newton(fn: ca.Function, q: np.ndarray, p: np.ndarray,
+            v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Damped minimum-norm Newton iteration on r(q) = 0; returns (q, r) where it stopped.
 
     Each step changes no angle by more than MAX_TURN (so that it stays on the seed's branch);
     a backtracking line search then asks for a decrease of |r|."""
-    r, J = (np.asarray(v, float) for v in fn(q, p))
+    r, J = (np.asarray(a, float) for a in fn(q, p, v))
     r = r.ravel()
     for _ in range(MAX_ITER):
         nr = np.linalg.norm(r)
@@ -106,7 +111,7 @@ def _newton(fn: ca.Function, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, 
         t = min(1.0, MAX_TURN / turn) if turn > 0 else 1.0
         while t > 1e-8:
             qn = q + t * dq
-            rn, Jn = (np.asarray(v, float) for v in fn(qn, p))
+            rn, Jn = (np.asarray(a, float) for a in fn(qn, p, v))
             rn = rn.ravel()
             if np.linalg.norm(rn) < (1 - 1e-4 * t) * nr:
                 break
@@ -117,11 +122,38 @@ def _newton(fn: ca.Function, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, 
     return _wrap(q), r
 
 
-def solve_pose(morph, params: Mapping[str, float]) -> np.ndarray:
-    """q (SI) reaching every target of ``morph``'s declared ``pose`` at numeric ``params``."""
+def pose_values(morph, given: Mapping[str, float] | None = None,
+                field: str = "morphology.pose") -> dict[str, float]:
+    """The pose parameters' values: the declared defaults (``Morphology.pose_params``) with
+    ``given`` applied; an unknown name or a value outside its declared range is a SpecError
+    naming ``field.<name>``, the range and the parameter's meaning."""
+    declared = getattr(morph, "pose_params", {}) or {}
+    values = {k: float(v.value) for k, v in declared.items()}
+    for k, v in (given or {}).items():
+        if k not in declared:
+            known = ", ".join(declared) or "none (give q as a list instead)"
+            raise SpecError(f"{field}.{k}", f"morphology {morph.name!r} has no pose parameter "
+                            f"{k!r}; its pose parameters: {known}")
+        par = declared[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise SpecError(f"{field}.{k}", f"must be a finite number ({par.unit}); got {v!r}")
+        low_ok = v > par.lower if par.strict else v >= par.lower
+        if not (low_ok and v <= par.upper):
+            lo = "(" if par.strict else "["
+            raise SpecError(f"{field}.{k}", f"must be within {lo}{par.lower:g}, {par.upper:g}] "
+                            f"{par.unit} ({par.doc}); got {v!r}")
+        values[k] = float(v)
+    return values
+
+
+def solve_pose(morph, params: Mapping[str, float],
+               pose: Mapping[str, float] | None = None) -> np.ndarray:
+    """q (SI) reaching every target of ``morph``'s declared ``pose`` at numeric ``params`` and
+    pose parameters ``pose`` (name -> value; the others at their declared defaults)."""
     from climbopt.mechanics.derive import symbolic_model
 
     sm = symbolic_model(morph)
+    values = pose_values(morph, pose)
     pose = sm.decl.pose
     if pose is None:
         raise NotImplementedError(f"morphology {sm.name!r} ({type(morph).__module__}) declares "
@@ -129,9 +161,10 @@ def solve_pose(morph, params: Mapping[str, float]) -> np.ndarray:
                                   "override default_pose(params)")
     fn = _residual_function(sm)
     p = np.array([float(params[k]) for k in sm.param_names])
+    v = np.array([values[k] for k in sm.pose_names])
     best: tuple[float, np.ndarray, str] | None = None
     for q0 in _seeds(sm, pose):
-        q, r = _newton(fn, q0, p)
+        q, r = _newton(fn, q0, p, v)
         err = float(np.abs(r).max(initial=0.0))
         wrong = [c for c, s in pose.sign.items() if not s * q[sm.coordinates.index(c)] > 0]
         if err <= TOL and not wrong:

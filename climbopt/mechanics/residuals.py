@@ -130,6 +130,16 @@ class Residuals:
             self._fn[key] = ca.Function("proj", [q, qd, qe, qde, q0, mu, nu, p], [r])
         return self._fn[key]
 
+    def link_power(self) -> ca.Function:
+        """The power each actuator delivers to its link, (tau_i - r_i qd_i) qd_i: u's actuated
+        rows (eq. 4-5, after the joint's damping) times the joint rates (``limits.power_at =
+        "link"``; at the motor it is tau_i qd_i)."""
+        if "link_power" not in self._fn:
+            B = self.B  # type: ignore[attr-defined]
+            pw = (B.T @ self.u) * (B.T @ self.qd)
+            self._fn["link_power"] = ca.Function("link_power", [self.qd, self.tau, self.p], [pw])
+        return self._fn["link_power"]
+
     def constraint_values(self, constraints: tuple[str, ...]) -> ca.Function:
         """c(q) of the named constraints (eq. 8): where a landing puts them."""
         key = ("cvals", constraints)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from climbopt.nlp.objective_context import vsum
+from climbopt.nlp.limits import LimitRows
 from climbopt.nlp.stages import Node, PhaseBlock, QuadPoint, Stage, StageStructure
 from climbopt.plugin.interfaces import Backend, Transcription
 from climbopt.problem.ocp import OCP, PhaseOCP
@@ -100,7 +100,7 @@ class SegmentTranscription(Transcription):
         return Assembly(self, ocp, backend, refine).run()
 
 
-class Assembly:
+class Assembly(LimitRows):
     """One assembly of the multiphase NLP on one backend, recorded in ``self.st``."""
 
     def __init__(self, transcription: SegmentTranscription, ocp: OCP, backend: Backend,
@@ -216,85 +216,56 @@ class Assembly:
 
     def point_constraints(self, stage: Stage, ph: PhaseOCP, j: int, pt: InteriorPoint, tau, h):
         """Everything imposed at one interior point ``pt`` of a segment: the slacks of eq. 17
-        (s+ - s- = tau_i qd_i, s+, s- >= 0), the power limit (per actuator on s+ + s-, or their
-        sum), the contact-force bounds, the wall clearance of the free wall points, and the
-        point's quadrature entry (weight h B_j)."""
+        (s+ - s- = tau_i qd_i, s+, s- >= 0), the power limit (:meth:`power_bound`), the
+        contact-force bounds (:meth:`force_rows`), the wall clearance of the free wall points,
+        and the point's quadrature entry (weight h B_j)."""
         ocp = self.ocp
         m = ocp.model
         act, nact = m.sym.act_index, len(m.actuated)
         lim = ocp.spec.limits
         pmax = lim.power_max / ocp.f("W")
-        shared = lim.power_limit == "shared"
         k, M, s = stage.seg, ph.segments, stage.index
-        cx = ocp.contact_units(ph.contacts, "force")
         tagp = f"{ph.name}/{k}/{j}"
-        ub_s = pmax if not shared else np.inf
+        # the per-actuator bound at the motor is the slacks' own bounds (s+ <= P_max, and
+        # s- <= P_max when braking counts too)
+        motor = lim.power_at == "motor"
+        per = motor and lim.power_limit != "shared"
+        two_sided = lim.power_bound == "two_sided"
         frac = (k + pt.frac) / M
-        sp = self.variable(f"{tagp}/s+", nact, "s+", stage.phase, frac, s, 0.0, ub_s)
-        sm = self.variable(f"{tagp}/s-", nact, "s-", stage.phase, frac, s, 0.0, ub_s)
         power = [tau[i] * pt.qd[act[i]] for i in range(nact)]
-        for i in range(nact):  # eq. 17: s+ - s- = tau_i qd_i
-            self.impose(sp[i] - sm[i] - power[i], 1, f"{tagp}/slack/{m.actuated[i]}", "slack",
-                        ph.name, ["W"], s)
-        if shared:
-            self.impose(vsum(sp + sm, nact), 1, f"{tagp}/power", "power", ph.name, ["W"], s,
-                        -np.inf, pmax)
-        else:
-            self.check(sp + sm, f"{tagp}/power", "power", ph.name, ["W"] * nact, s, 0.0, pmax)
+        sp, sm = self.slacks(stage, ph, tagp, power, frac, pmax if per else np.inf,
+                             pmax if per and two_sided else np.inf)
+        self.power_bound(stage, ph, tagp, pt.qd, tau, frac, (sp, sm) if motor else None)
         if pt.lam is not None:
-            for ic, c in enumerate(ph.contacts):
-                lo = ocp.force_min.get(c, -np.inf)
-                hi = ocp.force_max.get(c, np.inf)
-                if np.isfinite(lo) or np.isfinite(hi):
-                    fu = ocp.f(cx[ic])
-                    self.impose(pt.lam[ic], 1, f"{tagp}/force/{c}", "force", ph.name, [cx[ic]],
-                                s, lo / fu, hi / fu)
+            self.force_rows(stage, ph, pt.lam, tagp)
         self.wall(stage, ph, pt.q, tagp)
         stage.quad.append(QuadPoint(s, stage.phase, k, h * pt.weight, pt.q, pt.qd, tau, sp, sm))
 
     def piece_start(self, stage: Stage, ph: PhaseOCP, q, qd, tau):
         """The power and contact-force bounds at the piece's first point, under its own torque
-        (``limits.piece_starts``): |tau_i qd_i| <= P_max (or their sum, through slacks), and
-        the contact forces of eq. 10 there (variables qdd, lam held by M qdd = f_cg + u +
-        J^T lam, J qdd + Jdot qd = 0) within their bounds."""
+        (``limits.piece_starts``): the power bound (:meth:`power_bound`, through slacks when
+        shared), and the contact forces of eq. 10 there (variables qdd, lam held by
+        M qdd = f_cg + u + J^T lam, J qdd + Jdot qd = 0) within their bounds."""
+        frac = stage.seg / ph.segments
+        tag = f"{ph.name}/{stage.seg}/start"
+        self.power_bound(stage, ph, tag, qd, tau, frac)
+        if not ph.contacts or not self.bounds_forces(ph):
+            return
+        _, lam = self.contact_state(stage, ph, q, qd, tau, tag, frac, "start_lam", "dynamics")
+        self.force_rows(stage, ph, lam, tag)
+
+    def contact_state(self, stage: Stage, ph: PhaseOCP, q, qd, tau, tag: str, frac: float,
+                      role: str, kind: str, lb=-np.inf, ub=np.inf):
+        """Variables qdd, lam held by eq. 6 + 9 at one state under torque ``tau``."""
         ocp, s = self.ocp, stage.index
         m = ocp.model
-        act, nact = m.sym.act_index, len(m.actuated)
-        lim = ocp.spec.limits
-        pmax = lim.power_max / ocp.f("W")
-        k, frac = stage.seg, stage.seg / ph.segments
-        tag = f"{ph.name}/{k}/start"
-        power = [tau[i] * qd[act[i]] for i in range(nact)]
-        if lim.power_limit == "shared":
-            sp = self.variable(f"{tag}/s+", nact, "s+", stage.phase, frac, s, 0.0)
-            sm = self.variable(f"{tag}/s-", nact, "s-", stage.phase, frac, s, 0.0)
-            for i in range(nact):
-                self.impose(sp[i] - sm[i] - power[i], 1, f"{tag}/slack/{m.actuated[i]}",
-                            "slack", ph.name, ["W"], s)
-            self.impose(vsum(sp + sm, nact), 1, f"{tag}/power", "power", ph.name, ["W"], s,
-                        -np.inf, pmax)
-        else:
-            for i in range(nact):
-                self.impose(power[i], 1, f"{tag}/power/{m.actuated[i]}", "power", ph.name,
-                            ["W"], s, -pmax, pmax)
-        if not ph.contacts:
-            return
         nc, n = len(ph.contacts), m.n
-        bounded = [(ic, c) for ic, c in enumerate(ph.contacts)
-                   if np.isfinite(ocp.force_min.get(c, -np.inf))
-                   or np.isfinite(ocp.force_max.get(c, np.inf))]
-        if not bounded:
-            return
         qdd = self.variable(f"{tag}/qdd", n, "qdd", stage.phase, frac, s)
-        lam = self.variable(f"{tag}/lam", nc, "start_lam", stage.phase, frac, s)
+        lam = self.variable(f"{tag}/lam", nc, role, stage.phase, frac, s, lb, ub)
         r = self.backend.apply(m.sym.liftoff_residual(ph.contacts), q, qd, tau, qdd, lam, self.p)
-        self.impose(r, n + nc, f"{tag}/dynamics", "dynamics", ph.name,
+        self.impose(r, n + nc, tag if kind == "liftoff" else f"{tag}/dynamics", kind, ph.name,
                     ["N"] * 2 + ["N m"] * (n - 2) + ocp.contact_units(ph.contacts, "rate"), s)
-        cx = ocp.contact_units(ph.contacts, "force")
-        for ic, c in bounded:
-            fu = ocp.f(cx[ic])
-            self.impose(lam[ic], 1, f"{tag}/force/{c}", "force", ph.name, [cx[ic]], s,
-                        ocp.force_min.get(c, -np.inf) / fu, ocp.force_max.get(c, np.inf) / fu)
+        return qdd, lam
 
     def wall(self, stage: Stage, ph: PhaseOCP, q, tag: str):
         if ph.clearance:
@@ -342,18 +313,15 @@ class Assembly:
         return qd_plus
 
     def liftoff(self, stage: Stage, ph: PhaseOCP, q, qd, tau):
-        """The released contacts' forces vanish at the phase's last node, with the last
-        segment's torque (eq. 10 solved there)."""
-        ocp = self.ocp
-        n, k, s = ocp.model.n, len(ph.contacts), stage.index
-        qdd = self.variable(f"{ph.name}/liftoff/qdd", n, "qdd", stage.phase, 1.0, s)
-        lb = np.array([0.0 if c in ph.released else -np.inf for c in ph.contacts])
-        lam = self.variable(f"{ph.name}/liftoff/lam", k, "liftoff_lam", stage.phase, 1.0, s, lb,
-                            -lb)
-        r = self.backend.apply(ocp.model.sym.liftoff_residual(ph.contacts), q, qd, tau, qdd,
-                               lam, self.p)
-        self.impose(r, n + k, f"{ph.name}/liftoff", "liftoff", ph.name,
-                    ["N"] * 2 + ["N m"] * (n - 2) + ocp.contact_units(ph.contacts, "rate"), s)
+        """At the phase's last node, with the last segment's torque (eq. 10 solved there): the
+        released contacts' forces vanish (``liftoff = "zero"``) or only hold their bounds
+        (``"free"``: the contact may break while loaded)."""
+        zero = ph.liftoff == "zero"
+        lb = np.array([0.0 if zero and c in ph.released else -np.inf for c in ph.contacts])
+        _, lam = self.contact_state(stage, ph, q, qd, tau, f"{ph.name}/liftoff", 1.0,
+                                    "liftoff_lam", "liftoff", lb, -lb)
+        if not zero:
+            self.force_rows(stage, ph, lam, f"{ph.name}/liftoff")
 
     def final_rest(self, q, qd):
         """At rest in the final pose: N^T (q - q_end) = 0 and N^T qd = 0 (N of

@@ -18,8 +18,9 @@ def vsum(v, n: int):
 class ObjectiveContext:
     """Quadrature over the transcription's interior points (weights w = h B_j).
 
-    ``m0`` (kg), ``g`` (m s^-2) and ``dy`` (m) are floats; ``work()`` and ``torque_squared()``
-    are backend expressions in J and N^2 m^2 s. With ``stages``, the quadrature runs over those
+    ``m0`` (kg), ``g`` (m s^-2) and ``dy`` (m) are floats; ``work()`` (``work(positive=True)``:
+    the positive work only) and ``torque_squared()`` are backend expressions in J and
+    N^2 m^2 s. With ``stages``, the quadrature runs over those
     stages only (a stage's share of a separable objective, see
     :attr:`climbopt.plugin.interfaces.Objective.separable`).
     """
@@ -36,11 +37,14 @@ class ObjectiveContext:
         chosen = range(len(structure.stages)) if stages is None else stages
         self.points: list[QuadPoint] = [qp for i in chosen for qp in structure.stages[i].quad]
 
-    def work(self):
-        """W = integral of sum_i (s+_i + s-_i) dt, i.e. eq. 16 through the slacks of eq. 17."""
+    def work(self, positive: bool = False):
+        """W = integral of sum_i (s+_i + s-_i) dt, i.e. eq. 16 through the slacks of eq. 17;
+        with ``positive``, the positive work only, integral of sum_i s+_i dt (s+ is the
+        positive part of tau_i qd_i at the optimum: the same smooth form, one slack)."""
         total = 0
         for qp in self.points:
-            total = total + qp.w * vsum(qp.s_plus + qp.s_minus, self.nact)
+            load = qp.s_plus if positive else qp.s_plus + qp.s_minus
+            total = total + qp.w * vsum(load, self.nact)
         return total * self.ocp.f("J")
 
     def torque_squared(self):

@@ -11,7 +11,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -27,10 +27,15 @@ __all__ = ["Backend", "Morphology", "NoOptions", "Objective", "PhaseDef", "Phase
 
 @dataclass(frozen=True)
 class PhaseDef:
-    """One phase: its name and the contact groups held (``("all",)`` for every group)."""
+    """One phase: its name, the contact groups held (``("all",)`` for every group) and how the
+    contacts it releases at its end lift off: ``"zero"``, every contact force of the phase zero
+    at its last node (from the end state and the last segment's torque, eq. 10), or ``"free"``,
+    the forces there only within their bounds (``limits.force_min``, ``force_max``,
+    ``friction``): the contact may break while loaded."""
 
     name: str
     contacts: tuple[str, ...]
+    liftoff: Literal["zero", "free"] = "zero"
 
 
 class PhaseSequence(ABC):
@@ -70,6 +75,12 @@ class Objective(ABC):
     @abstractmethod
     def expression(self, ctx: ObjectiveContext) -> Any:
         """Return the backend expression to minimise."""
+
+    def work_counting(self) -> Literal["absolute", "positive"]:
+        """How this objective counts the work of its cost of transport: ``"absolute"``
+        (eq. 16, |tau_i qd_i|) or ``"positive"`` (positive work only). The summary's ``cot``,
+        ``work`` and ``work_fraction`` count it the same way. Default: absolute."""
+        return "absolute"
 
 
 class Transcription(ABC):

@@ -29,6 +29,9 @@ class PhaseOCP:
     released: tuple[str, ...]  # constraints that lift off at the phase's end
     free_wall_points: tuple[str, ...]  # wall points not in contact: x >= 0
     clearance: tuple[str, ...] = ()  # what the NLP keeps at x >= 0 (limits.wall)
+    #: how the released contacts lift off at the phase's end (PhaseDef.liftoff): "zero", every
+    #: contact force zero there; "free", the forces there only within their bounds
+    liftoff: str = "zero"
 
 
 @dataclass
@@ -47,12 +50,22 @@ class OCP:
         self.q_scale = np.array([u.factor(c) for c in self.coord_units])
         self.qd_scale = np.array([u.factor(c) for c in self.rate_units])
         pose = self.spec.morphology.pose
-        self.q_start = np.asarray(pose if pose is not None else m.default_pose(), float)
+        self.q_start = np.asarray(pose if isinstance(pose, tuple) else m.default_pose(pose),
+                                  float)
         self.q_end = self.q_start.copy()
         self.q_end[1] += self.spec.task.jump_height
         lim = self.spec.limits
         self.force_min = dict(m.morph.force_min) if lim.force_min is None else dict(lim.force_min)
         self.force_max = dict(m.morph.force_max) if lim.force_max is None else dict(lim.force_max)
+        #: friction cones: (mu, normal contact, tangential contact) by contact point
+        self.friction = {pt: (mu, *m.friction_contacts(pt))
+                         for pt, mu in (lim.friction or {}).items()}
+
+    def cones(self, contacts: tuple[str, ...]) -> list[tuple[float, int, int]]:
+        """The friction cones a phase holding ``contacts`` imposes: (mu, index of the normal
+        and of the tangential force in the phase's lam)."""
+        return [(mu, contacts.index(nc), contacts.index(tc))
+                for mu, nc, tc in self.friction.values() if nc in contacts and tc in contacts]
 
     # unit helpers ------------------------------------------------------------------------------
     def f(self, unit: str) -> float:
@@ -121,7 +134,8 @@ def build_ocp(spec: Spec, model: Model, phase_defs) -> OCP:
             added=tuple(c for c in cons if c not in prev),
             released=tuple(c for c in cons if c not in nxt),
             free_wall_points=tuple(w for w in model.wall_points if w not in held_points),
-            clearance=clearance(spec, model, held_points)))
+            clearance=clearance(spec, model, held_points),
+            liftoff=getattr(pd, "liftoff", "zero")))
     return OCP(spec, model, phases)
 
 

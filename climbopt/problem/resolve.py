@@ -64,20 +64,23 @@ def resolve(spec: Spec) -> Resolved:
         raise SpecError("morphology.params", f"{who} declares no parameter 'g' (gravity, "
                         f"m/s^2), which the energies need; its params: "
                         f"{', '.join(getattr(mcls, 'params', None) or {}) or 'none'}")
+    pose = spec.morphology.pose
     try:
         model = Model(morph, spec.morphology.params)
-        if spec.morphology.pose is None:  # the start pose must exist: nothing solved otherwise
-            model.default_pose()
+        if spec.morphology.damped is not None:
+            model = _damped_model(spec, morph, model)
+        if not isinstance(pose, tuple):  # the start pose must exist: nothing solved otherwise
+            model.default_pose(pose)
     except (ValueError, NotImplementedError) as exc:
         if isinstance(exc, SpecError):
             raise
-        raise SpecError("morphology", f"{who}: {exc}") from None
+        where = "morphology.pose" if isinstance(pose, dict) else "morphology"
+        raise SpecError(where, f"{who}: {exc}") from None
     except KeyError as exc:  # a parameter the declaration uses but params does not list
         raise SpecError("morphology.params", f"{who} uses parameter {exc.args[0]!r}, which "
                         f"its params do not declare (declared: "
                         f"{', '.join(mcls.params) or 'none'})") from None
-    pose = spec.morphology.pose
-    if pose is not None and len(pose) != model.n:
+    if isinstance(pose, tuple) and len(pose) != model.n:
         raise SpecError("morphology.pose", f"must list {model.n} numbers (q = "
                         f"{', '.join(model.coordinates)}); got {len(pose)}")
     for tname in ("force_min", "force_max"):
@@ -86,6 +89,7 @@ def resolve(spec: Spec) -> Resolved:
                 raise SpecError(f"limits.{tname}.{cname}", f"morphology {model.name!r} has no "
                                 f"contact constraint {cname!r}; it has: "
                                 f"{', '.join(model.contacts)}")
+    _check_friction(spec, model)
     ph = spec.phases
     seq = reg.get("phases", ph.name)(ph.options)
     phase_defs = tuple(seq.phases())
@@ -111,6 +115,31 @@ def resolve(spec: Spec) -> Resolved:
         _MEMO.pop(next(iter(_MEMO)))
     _MEMO[key] = out
     return out
+
+
+def _damped_model(spec: Spec, morph: Morphology, model: Model) -> Model:
+    """The model with only ``morphology.damped`` damped: each name a joint the morphology
+    damps, listed once."""
+    from climbopt.mechanics.derive import damped_joints
+
+    known = damped_joints(model.sym.decl)
+    seen: set[str] = set()
+    for i, name in enumerate(spec.morphology.damped or ()):
+        if name not in known:
+            raise SpecError(f"morphology.damped[{i}]", f"morphology {model.name!r} damps no "
+                            f"joint {name!r}; its damped joints: {', '.join(known) or 'none'}")
+        if name in seen:
+            raise SpecError(f"morphology.damped[{i}]", f"{name!r} is listed twice")
+        seen.add(name)
+    return Model(morph, spec.morphology.params, spec.morphology.damped)
+
+
+def _check_friction(spec: Spec, model: Model) -> None:
+    for point in spec.limits.friction or {}:
+        try:
+            model.friction_contacts(point)
+        except ValueError as exc:
+            raise SpecError(f"limits.friction.{point}", str(exc)) from None
 
 
 def check_warm_start(folder: str, model: Model, phase_defs: tuple[PhaseDef, ...]) -> None:

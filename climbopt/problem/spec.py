@@ -31,12 +31,19 @@ class ExperimentSpec:
 
 @dataclass(frozen=True)
 class MorphologySpec:
-    """[morphology]: the plugin's name, parameter overrides (SI), an optional start pose q and
-    the plugin's options (its ``Options`` dataclass: the table's other keys)."""
+    """[morphology]: the plugin's name, parameter overrides (SI), an optional start pose, the
+    damped joints and the plugin's options (its ``Options`` dataclass: the table's other keys).
+
+    ``pose`` is either a full q (a list, SI) or a table of the morphology's pose parameters
+    (``Morphology.pose_params``, e.g. ``{ body_x = 0.012, pitch = 0.1 }``; the others keep their
+    defaults), from which the core solves q (climbopt.mechanics.pose). ``damped`` lists the
+    joints that carry their declared damping (eq. 4-5); the others are undamped. None: every
+    joint as the morphology declares it (the paper: r on A, B and C)."""
 
     name: str = "tail"
     params: dict[str, float] = field(default_factory=dict)
-    pose: tuple[float, ...] | None = None
+    pose: tuple[float, ...] | dict[str, float] | None = None
+    damped: tuple[str, ...] | None = None
     options: Any = None
 
 
@@ -60,6 +67,18 @@ class LimitsSpec:
     piece_starts: bool = False
     force_min: dict[str, float] | None = None  # None: the morphology's defaults
     force_max: dict[str, float] | None = None
+    #: where the bounded power is measured: at the motor, tau_i qd_i (what the actuator
+    #: delivers, the damping loss r qd_i^2 included; eq. 17's slacks), or at the link,
+    #: (tau_i - r_i qd_i) qd_i (what reaches the limbs after the damping)
+    power_at: Literal["motor", "link"] = "motor"
+    #: |P_i| <= P_max ("two_sided": braking counts against the limit too) or only
+    #: P_i <= P_max ("positive": an actuator may absorb any power)
+    power_bound: Literal["two_sided", "positive"] = "two_sided"
+    #: friction cones by contact point: |lam_t| <= mu lam_n (lam_n >= 0: the point cannot
+    #: pull), the point's x contact the normal and its y contact the tangent; None: no cone
+    #: (the paper: the foot's force is unbounded, claws that pull)
+    friction: dict[str, float] | None = field(default=None, metadata={
+        "unit": "1", "doc": "friction coefficient mu by contact point", "min": 0.0})
 
 
 @dataclass(frozen=True)
@@ -223,7 +242,7 @@ def _plugin_section(data: dict, key: str, kind: str, default: str):
     return name, cls, options
 
 
-MORPHOLOGY_KEYS = ("name", "params", "pose")
+MORPHOLOGY_KEYS = ("name", "params", "pose", "damped")
 
 
 def _morphology_options(cls: type, table: dict) -> Any:
@@ -271,6 +290,8 @@ def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
 
     mt = _table(data, "morphology")
     own = {k: mt.pop(k) for k in MORPHOLOGY_KEYS if k in mt}
+    if isinstance(own.get("pose"), dict):
+        own["pose"] = opt.check_value(own["pose"], dict[str, float], "morphology.pose")
     morph_spec = opt.build(MorphologySpec, own, "morphology")
     mcls = _lookup("morphology", morph_spec.name, "morphology.name")
     morph_spec = replace(morph_spec, options=_morphology_options(mcls, mt))

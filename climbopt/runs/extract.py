@@ -1,5 +1,6 @@
 """From a backend's result to the numbers of a run (SI): nodes, torques, contact forces, the
-work of eq. 16, CoT (eq. 15), constraint values where they are imposed, the summary."""
+work of eq. 16 (per actuator and phase), CoT (eq. 15), the power against its bound per phase,
+the forces at lift-off, constraint values where they are imposed, the summary."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import numpy as np
 from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import Constraint, StageStructure
 from climbopt.problem.spec import Spec
+from climbopt.runs.bounds import actuator_power, power_load
 from climbopt.runs.solution import SCHEMA_VERSION, Solution
 
 
@@ -25,9 +27,13 @@ class Checked:
     violation: np.ndarray
 
 
-def extract(st: StageStructure, res: BackendResult, spec: Spec,
-            build_seconds: float) -> tuple[Solution, list[Checked]]:
-    """The Solution of a solve and every constraint block checked at its imposed points."""
+def extract(st: StageStructure, res: BackendResult, spec: Spec, build_seconds: float,
+            work_counting: str = "absolute") -> tuple[Solution, list[Checked]]:
+    """The Solution of a solve and every constraint block checked at its imposed points.
+
+    ``work_counting`` (the objective's, :meth:`climbopt.plugin.interfaces.Objective.
+    work_counting`): how ``cot``, ``work`` and ``work_fraction`` count the work, |tau_i qd_i|
+    (eq. 16) or its positive part; ``cot_absolute`` and ``cot_positive`` give both."""
     ocp, m = st.ocp, st.ocp.model
     nact = len(m.actuated)
     exprs: list[Any] = [ph.h.handle for ph in st.phases]
@@ -63,17 +69,26 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec,
             TSEG.append(t_start + k * h[iph])
             SEGPH.append(iph)
         t_start += h[iph] * ocp.phases[iph].segments
-    # work per actuator at the quadrature points (eq. 16, |tau qd| directly)
-    work = np.zeros(nact)
+    # work per actuator and phase at the quadrature points (eq. 16, tau qd directly): |.| and
+    # the positive part; the power where [limits] measures and bounds it
+    nph = len(ocp.phases)
+    work_abs, work_pos = np.zeros((nph, nact)), np.zeros((nph, nact))
+    total_abs, total_pos = np.zeros(nact), np.zeros(nact)  # summed in stride order
+    load = np.zeros(nph)
     peak_power = 0.0
     qv = vals[nq:nc]
-    for i in range(len(quad)):
+    for i, qp in enumerate(quad):
         w = float(qv[3 * i].ravel()[0]) * f("s")
         qd = np.asarray(qv[3 * i + 1]).ravel() * ocp.qd_scale
         tau = np.asarray(qv[3 * i + 2]).ravel() * f("N m")
-        pw = np.abs(tau * qd[list(m.sym.act_index)])
-        work += w * pw
-        peak_power = max(peak_power, float(pw.max()))
+        pw = tau * qd[list(m.sym.act_index)]
+        work_abs[qp.phase] += w * np.abs(pw)
+        work_pos[qp.phase] += w * np.maximum(pw, 0.0)
+        total_abs += w * np.abs(pw)
+        total_pos += w * np.maximum(pw, 0.0)
+        measured = actuator_power(m, spec.limits.power_at, qd, tau)
+        peak_power = max(peak_power, float(np.abs(measured).max()))
+        load[qp.phase] = max(load[qp.phase], float(power_load(spec.limits, measured)[0]))
     # constraint values in SI at the points where they are imposed
     checked = []
     max_violation = 0.0
@@ -87,18 +102,30 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec,
     q_arr, qd_arr, tau_arr = np.array(Q), np.array(QD), np.array(TAU)
     lam = node_forces(st, q_arr, qd_arr, np.array(PH), np.array(t), tau_arr, np.array(TSEG),
                       np.array(SEGPH))
+    positive = work_counting == "positive"
+    by_phase = work_pos if positive else work_abs
+    work = total_pos if positive else total_abs
     W = float(work.sum())
     g, dy = m.params["g"], spec.task.jump_height
+    weight_height = m.total_mass * g * dy
     durations = [h[i] * ph.segments for i, ph in enumerate(ocp.phases)]
     first_end = len(st.phases[0].nodes) - 1
     summary = {
         "status": res.status, "success": res.status == "optimal",
         "acceptable": res.acceptable, "return_status": res.return_status,
         "message": res.message,
-        "cot": W / (m.total_mass * g * dy), "objective": res.objective,
+        "cot": W / weight_height, "objective": res.objective,
         "work": dict(zip(m.actuated, work.tolist())),
         "work_fraction": dict(zip(m.actuated, (work / W if W > 0 else work).tolist())),
-        "work_total": W, "potential_energy": m.total_mass * g * dy,
+        "work_total": W, "potential_energy": weight_height,
+        "work_counting": work_counting,
+        "cot_absolute": float(total_abs.sum()) / weight_height,
+        "cot_positive": float(total_pos.sum()) / weight_height,
+        "work_by_phase": {ph.name: dict(zip(m.actuated, by_phase[i].tolist()))
+                          for i, ph in enumerate(ocp.phases)},
+        "work_fraction_by_phase": {ph.name: _shares(m.actuated, by_phase[i])
+                                   for i, ph in enumerate(ocp.phases)},
+        "power_load_by_phase": {ph.name: float(load[i]) for i, ph in enumerate(ocp.phases)},
         "flight_fraction": sum(d for d, ph in zip(durations, ocp.phases)
                                if not ph.contacts) / spec.task.stride_time,
         "liftoff_dx": float(Q[first_end][0] - Q[0][0]),
@@ -109,6 +136,7 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec,
         "final_pose_error": float(np.abs(Q[-1] - ocp.q_end).max()),
         "phases": [{"name": ph.name, "contacts": list(ph.contacts), "duration": d}
                    for ph, d in zip(ocp.phases, durations)],
+        "liftoff_forces": liftoff_forces(ocp, lam, np.array(PH)),
     }
     arrays = {
         "schema_version": np.array(SCHEMA_VERSION), "coordinates": np.array(m.coordinates),
@@ -119,6 +147,22 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec,
         "nlp_x": res.x, "nlp_lam_x": res.lam_x, "nlp_lam_g": res.lam_g,
     }
     return Solution(arrays, summary), checked
+
+
+def _shares(names, work: np.ndarray) -> dict[str, float]:
+    total = float(work.sum())
+    return dict(zip(names, (work / total if total > 0 else work).tolist()))
+
+
+def liftoff_forces(ocp, lam: np.ndarray, ph: np.ndarray) -> dict[str, float]:
+    """The contact forces (N, N m) at the last node of the first phase that releases contacts
+    (from eq. 10 with its last segment's torque): zero where ``liftoff = "zero"`` imposes it."""
+    for iph, phase in enumerate(ocp.phases):
+        if phase.released:
+            last = np.where(ph == iph)[0][-1]
+            rows = ocp.model.sym.rows(phase.contacts)
+            return {c: float(lam[last, r]) for c, r in zip(phase.contacts, rows)}
+    return {}
 
 
 def node_forces(st: StageStructure, q, qd, ph, t, tau, t_seg, seg_phase) -> np.ndarray:

@@ -57,7 +57,8 @@ class Problem:
 
     def extract(self, res: BackendResult) -> Solution:
         """The Solution of a backend result; keeps every constraint block's checked values."""
-        sol, self.checked = extract(self.structure, res, self.spec, self.build_seconds)
+        sol, self.checked = extract(self.structure, res, self.spec, self.build_seconds,
+                                    self.objective.work_counting())
         sol.summary["resolution"] = self.resolution()
         return sol
 

@@ -277,7 +277,7 @@ def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool, check,
 
     model, phases = problem.model, problem.ocp.phases
     begin("resimulate")
-    ver = resimulate(model, sol, phases)
+    ver = resimulate(model, sol, phases, ocp=problem.ocp)
     check()  # CVODES swallows an interrupt: the re-simulation's numbers are then garbage
     ver.pop("trajectory")
     sol.summary.update(ver)

@@ -4,8 +4,11 @@ Each phase is integrated from the NLP's own state at that phase's first node, wi
 piecewise-constant torques, under that phase's contact dynamics (eq. 6 + 9 solved for qdd and lam
 at every step, i.e. eq. 10; eq. 7 in flight). The deviation from the NLP's nodes is reported per
 phase: body position (m, the base's x, y), body angle (rad, phi) and joint rates (rad/s, where
-the joints' stiffness shows; docs/paper.md). The peak |tau_i qd_i| of the re-simulated motion is
-reported beside the power bound, which the NLP imposes only at its interior points. The NLP's
+the joints' stiffness shows; docs/paper.md). The peak power of the re-simulated motion (|tau_i
+qd_i|, or at the link as ``limits.power_at`` says) is reported beside the power bound, which the
+NLP imposes only at its interior points, with the largest value that bound holds along the motion
+and the largest excess of a contact force beyond its bounds and friction cones
+(:mod:`climbopt.runs.bounds`). The NLP's
 pre-impact state mapped through eq. 14 is compared with its post-impact state.
 
 Each phase's integrator is built once per process (time scaled to the segment, s in [0, 1], so
@@ -19,14 +22,20 @@ from __future__ import annotations
 import numpy as np
 
 from climbopt.mechanics.model import Model
+from climbopt.runs.bounds import actuator_power, force_excess, power_load
 from climbopt.runs.solution import Solution
 
 
 def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 20,
-               rtol: float = 1e-8, atol: float = 1e-10) -> dict:
-    """Figures of the re-simulation (SI); adds nothing to ``sol`` itself."""
+               rtol: float = 1e-8, atol: float = 1e-10, ocp=None) -> dict:
+    """Figures of the re-simulation (SI); adds nothing to ``sol`` itself. With the ``ocp``,
+    the power is measured as its ``[limits]`` say and the bounds are checked along the motion:
+    ``power_load_resim`` (W, the largest value P_max bounds) and ``force_excess_resim`` (N,
+    the largest excess of a contact force beyond its bounds and friction cones)."""
     n = model.n
-    act = list(model.sym.act_index)
+    lim = ocp.spec.limits if ocp is not None else None
+    power_at = lim.power_at if lim is not None else "motor"
+    load, excess = 0.0, 0.0
     ang = [i for i, u in enumerate(model.coordinate_units()) if u == "rad" and i >= 3]
     t, q, qd, ph = sol.arrays["t"], sol.arrays["q"], sol.arrays["qd"], sol.arrays["phase"]
     tau, seg_ph = sol.arrays["tau"], sol.arrays["seg_phase"]
@@ -56,8 +65,14 @@ def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 2
                 ok = False
                 break
             ts = np.linspace(t0, t1, samples_per_segment)
-            pw = np.abs(u[None, :] * ys[n:][act].T)
-            peak_power = max(peak_power, float(pw.max()))
+            pw = actuator_power(model, power_at, ys[n:].T, u)
+            peak_power = max(peak_power, float(np.abs(pw).max()))
+            if lim is not None:
+                load = max(load, float(power_load(lim, pw).max()))
+                if cons:
+                    lam = [model.contact_forces(a, b, u, cons) for a, b in zip(ys[:n].T,
+                                                                               ys[n:].T)]
+                    excess = max(excess, force_excess(ocp, cons, np.array(lam)))
             traj_t.append(ts)
             traj_x.append(ys.T)
             x = ys[:, -1]
@@ -78,6 +93,8 @@ def resimulate(model: Model, sol: Solution, phases, samples_per_segment: int = 2
         "peak_power_resim": peak_power,
         "impact_error": impact_error(model, sol, phases),
     }
+    if lim is not None:
+        out.update(power_load_resim=load, force_excess_resim=excess)
     out["trajectory"] = (np.concatenate(traj_t) if traj_t else np.zeros(0),
                          np.concatenate(traj_x) if traj_x else np.zeros((0, 2 * n)))
     out.update(penetration(model, out["trajectory"][1][:, :n]))

@@ -74,12 +74,13 @@ def test_options_reach_the_plugin(with_arm):
 def test_options_round_trip_through_to_dict(with_arm):
     s = validate({"morphology": {"name": "opt-arm", "segments": 3}})
     d = s.to_dict()["morphology"]
-    assert d == {"name": "opt-arm", "params": {}, "pose": None, "segments": 3, "reach": 0.004}
+    assert d == {"name": "opt-arm", "params": {}, "pose": None, "damped": None, "segments": 3,
+                 "reach": 0.004}
     assert validate(s.to_dict()) == s
 
 
 @pytest.mark.parametrize("key,value,words", [
-    ("bogus", 1, ["unknown key", "name, params, pose, reach, segments"]),
+    ("bogus", 1, ["unknown key", "name, params, pose, damped, reach, segments"]),
     ("segments", "three", ["must be an integer"]),
     ("segments", 9, ["<= 4"]),
     ("options", {"segments": 3}, ["unknown key"]),

@@ -8,7 +8,8 @@ In stance the foot is pinned: it neither translates nor rotates (eq. 22; contact
 [lam_x, lam_y, lam_alpha] on constraints ``foot_x``, ``foot_y``, ``foot_angle``, group ``foot``).
 
 Default pose: the tail plugin's targets (body centre at (15, 0) mm, phi = 0, foot on the wall
-at (0, -5) mm, knee bent down) with the foot body level (absolute angle 0), solved by the core:
+at (0, -5) mm, knee bent down; the same pose parameters ``body_x``, ``pitch``, ``foot_below``)
+with the foot body level (absolute angle 0), solved by the core:
 q = [0.015, 0, 0, -0.58999, -1.31812, 1.90811] (rad).
 """
 
@@ -18,7 +19,7 @@ from climbopt import hookimpl
 from climbopt.mechanics.builders import body
 from climbopt.mechanics.declare import Contact, Declaration, Joint, Param, Pose, Target
 from climbopt.plugin.interfaces import Morphology
-from climbopt_plugins.morphologies.tail import KNEE_DOWN, START, Tail, body_and_leg
+from climbopt_plugins.morphologies.tail import KNEE_DOWN, POSE_PARAMS, Tail, body_and_leg, start
 
 _TAIL = Tail.params
 
@@ -35,6 +36,7 @@ class Ankle(Morphology):
                    strict=False),
         "g": _TAIL["g"],
     }
+    pose_params = POSE_PARAMS
 
     def declare(self, p):
         base, points, leg = body_and_leg(p)
@@ -47,7 +49,7 @@ class Ankle(Morphology):
             contacts=contacts, groups={"foot": ("foot_x", "foot_y", "foot_angle")},
             wall_points=("foot",), links=leg.links + (("foot", "toe"),),
             ellipses=(("body", p["a"], p["b"]),),
-            pose=Pose(START + (Target("angle", "foot_body", 0.0),), sign=KNEE_DOWN),
+            pose=Pose(start(p) + (Target("angle", "foot_body", 0.0),), sign=KNEE_DOWN),
         )
 
 

@@ -17,26 +17,46 @@ Default pose (docs/paper.md, "a default pose that solves"): body centre at (15, 
 foot on the wall at (0, -5) mm with the knee bent away from the wall and down (at (9.44, -8.31)
 mm), tail tip on the wall at (0, -37.08) mm. In this convention that is
 q = [0.015, 0, 0, -0.58999, -1.31812, -0.38440] (angles in rad). The pose is declared as
-targets (``START``: body centre and pitch, foot on the wall at (0, -5) mm, tail tip on the wall,
-knee bent down: alpha_B < 0) that the core solves for q at any parameters
+targets (:func:`start`: body centre and pitch, foot on the wall below the body centre, tail tip
+on the wall, knee bent down: alpha_B < 0) that the core solves for q at any parameters
 (climbopt.mechanics.pose); it equals the two-link inverse kinematics
-(climbopt.mechanics.builders.two_link_ik) of earlier versions.
+(climbopt.mechanics.builders.two_link_ik) of earlier versions. The targets' three numbers are
+the pose parameters ``body_x``, ``pitch`` and ``foot_below`` (``POSE_PARAMS``, with the ranges
+docs/paper.md derives from the paper's treecreeper), which ``[morphology] pose = {...}`` sets.
 """
 
 from __future__ import annotations
+
+import math
 
 from climbopt import hookimpl
 from climbopt.mechanics.builders import Chain, chain, elliptic_body, on_wall, placed
 from climbopt.mechanics.declare import Body, Contact, Declaration, Param, Point, Pose, Target
 from climbopt.plugin.interfaces import Morphology
 
-#: The start pose in wall coordinates (m): body centre and foot height.
-POSE_BODY_X = 0.015
-POSE_FOOT_Y = -0.005
-#: The start pose's targets shared by the leg-based plugins: body centre at (POSE_BODY_X, 0),
-#: upright, foot on the wall at (0, POSE_FOOT_Y), knee bent down (alpha_B < 0).
-START: tuple[Target, ...] = (placed("body", POSE_BODY_X, 0.0, "body")
-                             + on_wall("foot", POSE_FOOT_Y))
+#: The start pose's physical parameters (docs/paper.md, "The start pose"): defaults and the
+#: ranges the paper's description of the treecreeper's clinging pose allows for this model.
+POSE_PARAMS = {
+    "body_x": Param(0.015, "m", "the body centre's distance from the wall: the body's half "
+                    "width a = 7 mm out of it, the legs' reach 2 l_leg = 20 mm", lower=0.007,
+                    strict=False, upper=0.020),
+    "pitch": Param(0.0, "rad", "the body's pitch, head towards the wall positive: within the "
+                   "15 degrees the birds pitch (Fig. 3 b3)", lower=-math.radians(15),
+                   strict=False, upper=math.radians(15)),
+    "foot_below": Param(0.005, "m", "the foot's height below the body centre: the legs hang "
+                        "from the hip, within their reach 2 l_leg = 20 mm", lower=0.0,
+                        strict=False, upper=0.020),
+}
+
+
+def start(p) -> tuple[Target, ...]:
+    """The start pose's targets shared by the leg-based plugins, in the pose parameters ``p``:
+    body centre at (body_x, 0) pitched by ``pitch``, foot on the wall ``foot_below`` under the
+    body centre."""
+    return (placed("body", p["body_x"], 0.0, "body", p["pitch"])
+            + on_wall("foot", -p["foot_below"]))
+
+
 KNEE_DOWN = {"alpha_B": -1}
 
 
@@ -65,6 +85,7 @@ class Tail(Morphology):
         "r": Param(1e-4, "N m s/rad", "joint damping of A, B, C", lower=0.0, strict=False),
         "g": Param(9.81, "m/s^2", "gravity"),
     }
+    pose_params = POSE_PARAMS
     force_min = {"tail_x": 1e-6}
 
     def declare(self, p, hip=(0.0, 0.0), tail_joint=(0.0, 0.0)):
@@ -81,7 +102,7 @@ class Tail(Morphology):
             groups={"foot": ("foot_x", "foot_y"), "tail": ("tail_x",)},
             wall_points=("foot", "tail_tip"), links=leg.links + tail.links,
             ellipses=(("body", p["a"], p["b"]),),
-            pose=Pose(START + on_wall("tail_tip"), sign=KNEE_DOWN),
+            pose=Pose(start(p) + on_wall("tail_tip"), sign=KNEE_DOWN),
         )
 
 
