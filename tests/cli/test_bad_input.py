@@ -76,6 +76,22 @@ CASES = [
     ("name-quote", None, ["--set", "experiment.name=\"it's\""], "experiment.name"),
     ("name-not-a-string", None, ["--set", "experiment.name=3"], "experiment.name"),
     ("unknown-flag", None, ["--frobnicate"], "frobnicate"),
+    # the paper's open assumptions (docs/paper.md)
+    ("power-at", None, ['--set', 'limits.power_at="shaft"'], "limits.power_at"),
+    ("power-bound", None, ['--set', 'limits.power_bound="net"'], "limits.power_bound"),
+    ("friction-negative", None, ["--set", "limits.friction={foot=-1}"], "limits.friction.foot"),
+    ("friction-sliding-point", None, ["--set", "limits.friction={tail_tip=0.5}"],
+     "limits.friction.tail_tip"),
+    ("damped-unknown-joint", None, ['--set', 'morphology.damped=["alpha_Z"]'],
+     "morphology.damped[0]"),
+    ("pose-out-of-range", None, ["--set", "morphology.pose.body_x=0.05"],
+     "morphology.pose.body_x"),
+    ("pose-pitch-range", None, ["--set", "morphology.pose.pitch=-1"], "morphology.pose.pitch"),
+    ("pose-unknown", None, ["--set", "morphology.pose.heel=0.01"], "morphology.pose.heel"),
+    ("pose-out-of-reach", '[morphology]\npose = { body_x = 0.02, foot_below = 0.02 }\n', [],
+     "morphology.pose"),
+    ("liftoff", None, ['--set', 'phases.liftoff="early"'], "phases.liftoff"),
+    ("work-counting", None, ['--set', 'objective.work="net"'], "objective.work"),
 ]
 
 

@@ -38,7 +38,8 @@ def test_torque_squared_trades_cot_for_torque(tail_cot, tmp_path):
     assert t2["cot"] > base["cot"]
     assert t2["peak_torque"] < base["peak_torque"]
     assert t2["objective"] > t2["cot"]  # the torque term is positive
-    assert t2["spec"]["objective"] == {"name": "cot_torque2", "R": 1e-4}
+    assert t2["spec"]["objective"] == {"name": "cot_torque2", "R": 1e-4, "work": "absolute",
+                                       "loss": "energy"}
 
 
 def test_more_damping_does_not_lower_cot(tail_cot, tmp_path):
