@@ -103,6 +103,21 @@ def test_loss_per_weight_and_height_weighs_torque_more(printed, tmp_path):
     assert per["cot"] > printed_loss["cot"] and per["peak_torque"] < printed_loss["peak_torque"]
 
 
+def test_the_summary_splits_work_and_power_by_phase(printed):
+    """Per phase: the work per actuator sums to the stride's, the shares to one in each phase,
+    and the power load reaches P_max in the push (what the claims read)."""
+    s = printed[0].summary
+    names = [p["name"] for p in s["phases"]]
+    assert list(s["work_by_phase"]) == names == list(s["power_load_by_phase"])
+    for a, w in s["work"].items():
+        assert sum(s["work_by_phase"][ph][a] for ph in names) == pytest.approx(w, rel=1e-12)
+    for ph in names:
+        assert sum(s["work_fraction_by_phase"][ph].values()) == pytest.approx(1.0)
+    assert s["power_load_by_phase"]["push"] == pytest.approx(0.5, rel=1e-6)
+    assert max(s["power_load_by_phase"].values()) == pytest.approx(s["peak_power"])
+    assert s["cot"] == s["cot_absolute"] > s["cot_positive"] and s["work_counting"] == "absolute"
+
+
 def test_resimulation_checks_the_bounds(printed):
     """The re-simulated motion is checked against the bounds the spec holds (the NLP holds
     them only at its points: the figures are positive, and the tail bound is missed between
