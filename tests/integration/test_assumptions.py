@@ -94,8 +94,8 @@ def test_free_liftoff_is_a_relaxation_that_breaks_loaded_contacts(printed, tmp_p
 
 
 def test_loss_per_weight_and_height_weighs_torque_more(printed, tmp_path):
-    """eq. 19's loss divided by m0 g dy (about 170 times stronger here): more CoT for less
-    torque than the loss as printed."""
+    """eq. 19's loss divided by m0 g dy (about 280 times stronger at dy = 40 mm): more CoT for
+    less torque than the loss as printed."""
     _, folder = printed
     t2 = ['objective.name="cot_torque2"']
     printed_loss = _run(tmp_path, "energy", t2, folder)[0].summary
