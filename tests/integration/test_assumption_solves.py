@@ -150,7 +150,7 @@ def test_both_backends_hold_the_same_nlp_with_every_assumption_changed():
 @pytest.mark.slow
 def test_a_foot_that_cannot_pull_cannot_cling(printed):
     """A friction cone at the foot (no pull): the start and end at rest need a pulling foot
-    (tests/unit/test_assumptions.py), so IPOPT finds the problem infeasible (about 20 s)."""
+    (tests/unit/test_assumptions.py), so IPOPT finds the problem infeasible (5-20 s)."""
     _, folder = printed
     problem = Problem(load_spec(NOMINAL, [*SMALL, "limits.friction={foot=1.0}",
                                           f'initial_guess.from="{folder}"']))
