@@ -26,6 +26,7 @@ import numpy as np
 
 from climbopt.nlp.guess import interpolate_point
 from climbopt.problem.spec import AccuracySpec, Spec
+from climbopt.runs.bounds import actuator_power, force_excess, power_load
 from climbopt.runs.problem import Problem
 from climbopt.runs.solution import Solution
 from climbopt.runs.verify import segment_motion
@@ -55,20 +56,16 @@ def check(problem: Problem, sol: Solution, acc: AccuracySpec) -> list[SegmentChe
     """Every segment's figures along its own re-simulated motion."""
     ocp, model = problem.ocp, problem.model
     lim = problem.spec.limits
-    act = list(model.sym.act_index)
     out = []
     for mo in segment_motion(model, sol, ocp.phases, acc.samples):
         ph = ocp.phases[mo["phase"]]
         q, qd, u = mo["q"], mo["qd"], mo["tau"]
-        pw = np.abs(u[None, :] * qd[:, act])
-        power = (float(pw.sum(axis=1).max()) if lim.power_limit == "shared"
-                 else float(pw.max())) / lim.power_max - 1.0
+        load = power_load(lim, actuator_power(model, lim.power_at, qd, u))
+        power = float(load.max()) / lim.power_max - 1.0
         force = 0.0
         if ph.contacts:
             lam = np.array([model.contact_forces(a, b, u, ph.contacts) for a, b in zip(q, qd)])
-            for ic, c in enumerate(ph.contacts):
-                lo, hi = ocp.force_min.get(c, -np.inf), ocp.force_max.get(c, np.inf)
-                force = max(force, float(np.max(lo - lam[:, ic])), float(np.max(lam[:, ic] - hi)))
+            force = force_excess(ocp, ph.contacts, lam)
         wall = 0.0
         if ph.clearance:
             fn = model.sym.clearance(ph.clearance)

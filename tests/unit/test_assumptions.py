@@ -16,7 +16,10 @@ from climbopt.problem.spec import apply_overrides
 from climbopt.runs.bounds import actuator_power, force_excess, power_load
 from climbopt.runs.problem import Problem
 
-SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
+# the paper's reading: the bounds at the collocation points only, so the rows counted below are
+# one per interior point (limits.piece_starts, on by default, adds one per piece start)
+SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14",
+         "accuracy.mesh=paper"]
 
 
 def _spec(*overrides):
