@@ -35,10 +35,12 @@ def test_progress_line_and_quiet(tmp_path, capsys):
     assert "iteration" not in capsys.readouterr().err
 
 
-def test_verbose_prints_ipopt(tmp_path, capfd):
+@pytest.mark.parametrize("backend", ["casadi", "pyomo"])
+def test_verbose_prints_ipopt(tmp_path, capfd, backend):
     assert main(["run", NOMINAL, "--no-track", "--no-figures", "--verbose",
-                 "--out", str(tmp_path / "v"), *SMALL]) == 0
-    assert "iter    objective" in capfd.readouterr().out
+                 "--out", str(tmp_path / "v"), *SMALL, "--set", f"backend.name={backend}"]) == 0
+    out = capfd.readouterr().out
+    assert "iter    objective" in out and "EXIT: Optimal Solution Found" in out
 
 
 def test_infeasible_says_why(tmp_path, capsys):

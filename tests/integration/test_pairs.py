@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from climbopt.errors import SpecError
+from climbopt.plugin.interfaces import ON_ITERATION
 from climbopt.plugin.registry import registry
 from climbopt.problem.resolve import validate
 from climbopt.problem.spec import apply_overrides, read_toml
@@ -27,10 +28,23 @@ def _spec(t, b, overrides=()):
     return validate(apply_overrides(pair_data(read_toml(NOMINAL), t, b), list(overrides)))
 
 
-def _solve(t, b, overrides):
+def _solve(t, b, overrides, progress=None):
     problem = Problem(_spec(t, b, overrides))
-    sol = problem.solve({"print_level": 0})
+    opts = {"print_level": 0}
+    if progress is not None:
+        opts[ON_ITERATION] = progress.append
+    sol = problem.solve(opts)
     return problem, sol
+
+
+def _check_progress(infos, sol):
+    """The progress calls (ON_ITERATION) of a backend that reports progress: one per IPOPT
+    iteration, numbered from 0, ending at the returned optimum, feasible there, in order."""
+    s = sol.summary
+    assert [i["iteration"] for i in infos] == list(range(s["iterations"] + 1))
+    assert abs(infos[-1]["objective"] - s["objective"]) <= 1e-9 * max(1.0, abs(s["objective"]))
+    assert infos[-1]["infeasibility"] < TOL and infos[0]["infeasibility"] > 1e-3
+    assert all(a["elapsed"] <= b["elapsed"] for a, b in zip(infos, infos[1:]))
 
 
 def _check(problem, sol, resim_m):
@@ -49,11 +63,21 @@ def small_solutions():
     return {}
 
 
+@pytest.fixture(scope="module")
+def small_progress():
+    return {}
+
+
 @pytest.mark.parametrize("t,b", PAIRS, ids=[f"{t}-{b}" for t, b in PAIRS])
-def test_pair_small(t, b, small_solutions):
-    problem, sol = _solve(t, b, SMALL)
+def test_pair_small(t, b, small_solutions, small_progress):
+    reports = registry().get("backend", b).reports_progress
+    infos: list[dict] = []
+    problem, sol = _solve(t, b, SMALL, infos if reports else None)
     _check(problem, sol, 1e-3)
     small_solutions[(t, b)] = sol.summary["cot"]
+    if reports:
+        _check_progress(infos, sol)
+        small_progress[(t, b)] = infos
 
 
 def test_same_transcription_same_optimum_on_every_backend(small_solutions):
@@ -62,6 +86,17 @@ def test_same_transcription_same_optimum_on_every_backend(small_solutions):
         cots = [c for (tt, _), c in small_solutions.items() if tt == t]
         if len(cots) > 1:
             assert max(cots) - min(cots) < 1e-4 * max(cots), (t, cots)
+
+
+def test_progress_means_the_same_on_every_backend(small_progress):
+    """The same NLP from the same start: every backend's progress line starts with the same
+    objective and the same unscaled constraint violation (not IPOPT's scaled figure)."""
+    for t in registry().names("transcription"):
+        firsts = [infos[0] for (tt, _), infos in small_progress.items() if tt == t]
+        for a in firsts[1:]:
+            for k in ("objective", "infeasibility"):
+                assert abs(a[k] - firsts[0][k]) <= 1e-9 * max(1.0, abs(firsts[0][k])), (t, k)
+    assert {b for _, b in small_progress} >= {"casadi", "pyomo"}
 
 
 @pytest.mark.slow

@@ -18,6 +18,11 @@ library, an ``ipopt`` executable on PATH is used through ``SolverFactory("ipopt"
 multipliers in, none out); with neither, the solve fails with how to install them
 (docs/backends.md).
 
+Progress (``reports_progress``): through cyipopt's intermediate callback, once per IPOPT
+iteration, ``options[ON_ITERATION]`` gets the iteration, the objective, the largest unscaled
+constraint violation (IPOPT's own, ``get_current_violations``; its ``inf_pr`` where that is
+unavailable) and the seconds since the solve began. The ``ipopt`` executable reports none.
+
 Options: ``solver`` ("ipopt"), ``interface`` ("cyipopt", "executable" for an ``ipopt`` on PATH,
 "auto": cyipopt if it works, else the executable) and ``options``, a table passed to IPOPT as
 with the casadi backend.
@@ -86,9 +91,35 @@ def _bound(b):
     return None if not np.isfinite(b) else float(b)
 
 
+def _progress(fn, t0: float, count: dict[str, int]):
+    """cyipopt's intermediate callback (Pyomo's 13-argument form): counts the iterations and,
+    with ``fn``, calls ``fn(info)`` each iteration (see the module docstring)."""
+
+    def callback(nlp, problem, alg_mod, iter_count, obj_value, inf_pr, inf_du, mu, d_norm,
+                 regularization_size, alpha_du, alpha_pr, ls_trials):  # all 13, no *args
+        count["iter"] = int(iter_count)
+        if fn is None:
+            return True
+        try:
+            viol = problem.get_current_violations(scaled=False)
+            g = None if viol is None else np.asarray(viol["g_violation"], float)
+            inf = float(np.max(np.abs(g), initial=0.0)) if g is not None else float(inf_pr)
+        except Exception:  # noqa: BLE001 - IPOPT < 3.14: its own figure
+            inf = float(inf_pr)
+        try:
+            fn({"iteration": int(iter_count), "objective": float(obj_value),
+                "infeasibility": inf, "elapsed": time.perf_counter() - t0})
+        except Exception:  # noqa: BLE001 - progress must never end a solve
+            pass
+        return True
+
+    return callback
+
+
 class PyomoBackend(Backend):
     name = "pyomo"
     Options = PyomoOptions
+    reports_progress = True  # through cyipopt's intermediate callback (not the executable)
 
     def __init__(self, options=None):
         super().__init__(options)
@@ -186,7 +217,9 @@ class PyomoBackend(Backend):
     # -- solve ------------------------------------------------------------------------------------
     def _ipopt_options(self, options):
         user = {**DEFAULT_IPOPT, **dict(self.options.options), **dict(options or {})}
-        user.pop(ON_ITERATION, None)  # progress is not reported through pyomo
+        user.pop(ON_ITERATION, None)  # a callable for the intermediate callback, not IPOPT's
+        if user.get("output_file") is None:  # None: IPOPT's output on the console
+            user.pop("output_file", None)
         out = {}
         for k, v in user.items():
             if "." in k:  # casadi-style "ipopt.tol"; nlpsol-only keys are dropped
@@ -233,6 +266,7 @@ class PyomoBackend(Backend):
         if hasattr(m, "obj"):
             m.del_component(m.obj)
         m.obj = pyo.Objective(expr=self._f, sense=pyo.minimize)
+        on_iteration = dict(options or {}).get(ON_ITERATION)
         opts = self._ipopt_options(options)
         x0 = np.array(self._x0, float)
         lam_g0 = lam_x0 = None
@@ -259,7 +293,7 @@ class PyomoBackend(Backend):
             stats["solver"] = which
             if which == "cyipopt":
                 xs, lam_x, lam_g, rs, iterations, fval, st = self._solve_cyipopt(
-                    x0, lam_g0, lam_x0, opts)
+                    x0, lam_g0, lam_x0, opts, on_iteration, t0)
                 stats.update(st)
             else:
                 xs, rs, iterations, fval = self._solve_executable(opts)
@@ -282,7 +316,7 @@ class PyomoBackend(Backend):
             lam_x=lam_x, lam_g=lam_g, n_variables=nx, n_constraints=ng,
             stats=stats, evaluate=evaluate, message=message)
 
-    def _solve_cyipopt(self, x0, lam_g0, lam_x0, opts):
+    def _solve_cyipopt(self, x0, lam_g0, lam_x0, opts, on_iteration=None, t_solve=None):
         from pyomo.contrib.pynumero.interfaces.cyipopt_interface import CyIpoptNLP
         from pyomo.contrib.pynumero.interfaces.pyomo_nlp import PyomoNLP
 
@@ -294,11 +328,7 @@ class PyomoBackend(Backend):
         cidx = np.array(nlp.get_constraint_indices([c for _, c in rows]), int)
         rpos = np.array([i for i, _ in rows], int)
         count = {"iter": 0}
-
-        def callback(*args):
-            count["iter"] = int(args[2])  # (nlp, alg_mod, iter_count, ...)
-            return True
-
+        callback = _progress(on_iteration, t0 if t_solve is None else t_solve, count)
         problem = CyIpoptNLP(nlp, intermediate_callback=callback)
         build = time.perf_counter() - t0
         for k, v in opts.items():
