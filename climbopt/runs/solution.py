@@ -19,6 +19,26 @@ import numpy as np
 
 SCHEMA_VERSION = 1
 
+#: summary figures that are values of a solution. ``summary.json`` keeps them for every run (the
+#: solver's last iterate, the console says so); a study's table (sweep.csv, compare.csv, the
+#: report's) leaves them empty for a run that did not end optimal: a failed solve's last
+#: iterate has zero torques, and CoT 0 reads as a value. Figures of the solve itself
+#: (iterations, times, max_violation) stay.
+SOLUTION_ONLY = ("cot", "objective", "work", "work_fraction", "work_total", "flight_fraction",
+                 "liftoff_dx", "peak_torque", "peak_power", "peak_power_resim",
+                 "resim_error_m", "resim_error_rad", "resim_error_rate", "final_pose_error",
+                 "impact_error")
+
+
+def solution_figure(summary: dict[str, Any], key: str) -> Any:
+    """``summary[key]`` (``"work_fraction.alpha_A"``: a table's entry), or None when it is
+    missing or a solution figure (:data:`SOLUTION_ONLY`) of a run that did not end optimal."""
+    head, _, entry = key.partition(".")
+    if head in SOLUTION_ONLY and summary.get("status") != "optimal":
+        return None
+    v = summary.get(head)
+    return (v.get(entry) if isinstance(v, dict) else None) if entry else v
+
 
 def _jsonable(x):
     if isinstance(x, dict):

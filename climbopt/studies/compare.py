@@ -31,6 +31,7 @@ from typing import Any
 from climbopt.errors import SpecError
 from climbopt.problem.resolve import validate
 from climbopt.problem.spec import Spec, apply_overrides, read_toml
+from climbopt.runs.solution import solution_figure
 
 DEFAULT_TRANSCRIPTIONS = ("collocation", "multiple_shooting")
 DEFAULT_BACKENDS = ("casadi", "pyomo")
@@ -68,9 +69,6 @@ def pair_specs(spec_path, transcriptions, backends, overrides=()) -> dict[tuple[
 
 XCHECK_COLUMNS = ["transcription", "backend", "warm_from", "status", "cot_warm", "cot_source",
                   "cot_cold", "rel_diff", "agree_1e-6", "iterations", "seconds", "note"]
-#: figures that are only values of a solution: left empty for a pair that did not end optimal
-SOLUTION_ONLY = ("cot", "objective", "peak_power", "peak_power_resim", "resim_error_m",
-                 "resim_error_rad", "resim_error_rate")
 
 
 def unavailable_backends(backends, specs: dict[tuple[str, str], Spec]) -> dict[str, str]:
@@ -90,13 +88,10 @@ def unavailable_backends(backends, specs: dict[tuple[str, str], Spec]) -> dict[s
 
 def _row(t: str, b: str, s: dict[str, Any], folder: Path) -> dict[str, Any]:
     row = {"transcription": t, "backend": b}
-    for k in COLUMNS[2:]:
-        row[k] = s.get(k)
-    if s.get("status") != "optimal":  # not a solution: no CoT rather than a number
-        for k in SOLUTION_ONLY:
-            row[k] = None
-    for k, v in (s.get("work_fraction") or {}).items():
-        row[f"work_fraction.{k}"] = v
+    for k in COLUMNS[2:]:  # not a solution: no CoT (an empty cell) rather than a number
+        row[k] = solution_figure(s, k)
+    for k in s.get("work_fraction") or {}:
+        row[f"work_fraction.{k}"] = solution_figure(s, f"work_fraction.{k}")
     row["folder"] = str(folder)
     return row
 
@@ -171,13 +166,16 @@ def compare(spec_path, transcriptions=DEFAULT_TRANSCRIPTIONS, backends=DEFAULT_B
                             t0 = time.perf_counter()
                             s = _warm(specs[(t, dst)], sols[(t, src)])
                             cot_src = sols[(t, src)].summary["cot"]
-                            rel = abs(s["cot"] - cot_src) / abs(cot_src)
+                            cot_warm = solution_figure(s, "cot")  # None: not optimal
+                            rel = (None if cot_warm is None
+                                   else abs(cot_warm - cot_src) / abs(cot_src))
                             xrows.append({
                                 "transcription": t, "backend": dst, "warm_from": src,
-                                "status": s["status"], "cot_warm": s["cot"],
+                                "status": s["status"], "cot_warm": cot_warm,
                                 "cot_source": cot_src,
                                 "cot_cold": sols[(t, dst)].summary["cot"],
-                                "rel_diff": rel, "agree_1e-6": rel <= XCHECK_RTOL,
+                                "rel_diff": rel,
+                                "agree_1e-6": rel is not None and rel <= XCHECK_RTOL,
                                 "iterations": s["iterations"],
                                 "seconds": time.perf_counter() - t0})
             for t in transcriptions:  # say why a transcription has no cross-check
@@ -190,8 +188,8 @@ def compare(spec_path, transcriptions=DEFAULT_TRANSCRIPTIONS, backends=DEFAULT_B
                                   f"had {', '.join(solved) or 'none'}"})
         _write_csv(folder / "compare.csv", rows)
         _write_csv(folder / "cross_check.csv", xrows, XCHECK_COLUMNS)
-        ok = {f"{t} x {b}": s for (t, b), s in sols.items()
-              if s.arrays.get("q") is not None and len(s.arrays.get("q", [])) > 0}
+        ok = {f"{t} x {b}": s for (t, b), s in sols.items()  # solutions only
+              if s.summary.get("status") == "optimal" and len(s.arrays.get("q", [])) > 0}
         plots.trajectory_overlay(ok, folder / "trajectories.png",
                                  title=f"body paths: {Path(spec_path).name}")
         _print(rows, xrows, echo)
@@ -209,8 +207,9 @@ def compare(spec_path, transcriptions=DEFAULT_TRANSCRIPTIONS, backends=DEFAULT_B
                             and math.isfinite(v):
                         metrics[f"{key}.{k}"] = float(v)
             for x in xrows:
-                metrics[f"xcheck.{x['transcription']}.{x['backend']}_from_{x['warm_from']}"
-                        ".rel_diff"] = float(x["rel_diff"])
+                if isinstance(x.get("rel_diff"), float):
+                    metrics[f"xcheck.{x['transcription']}.{x['backend']}_from_"
+                            f"{x['warm_from']}.rel_diff"] = x["rel_diff"]
             parent.log({"spec": str(spec_path), "transcriptions": ",".join(transcriptions),
                         "backends": ",".join(backends)}, metrics,
                        {"status": "failed" if bad else "finished"})
@@ -257,6 +256,10 @@ def _print(rows, xrows, echo) -> None:
     for x in xrows:
         if x.get("status") == "not run":
             echo(f"cross-check {x['transcription']}: not run ({x['note']})")
+            continue
+        if x["cot_warm"] is None:
+            echo(f"cross-check {x['transcription']} on {x['backend']} warm from "
+                 f"{x['warm_from']}: {x['status']} after {x['iterations']} iterations (no CoT)")
             continue
         echo(f"cross-check {x['transcription']} on {x['backend']} warm from {x['warm_from']}: "
              f"CoT {x['cot_warm']:.10g} vs {x['cot_source']:.10g} (rel {x['rel_diff']:.1e}, "

@@ -17,7 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from climbopt.runs.solution import _jsonable
+from climbopt.runs.solution import _jsonable, solution_figure
 
 COLUMNS = ("guess", "status", "success", "cot", "objective", "iterations", "solve_seconds",
            "build_seconds", "max_violation", "folder", "best")
@@ -70,7 +70,7 @@ def multistart(spec, guesses: list[str] | tuple[str, ...], out: Path, jobs: int 
             ex.shutdown()
     rows = []
     for g, s in zip(guesses, summaries):
-        rows.append({"guess": g, **{k: s.get(k, "") for k in COLUMNS[1:-2]},
+        rows.append({"guess": g, **{k: solution_figure(s, k) for k in COLUMNS[1:-2]},
                      "folder": f"guess-{g}", "best": False})
     best = best_index(rows)
     if best is not None:
@@ -152,8 +152,9 @@ def table(rows: list[dict[str, Any]], folder: Path | None = None) -> list[str]:
     for r in rows:
         cot = r.get("cot") if r.get("status") == "optimal" else None
         cs = f"{cot:10.4g}" if isinstance(cot, (int, float)) else f"{'':>10}"
-        it, sec = r.get("iterations", ""), r.get("solve_seconds", "")
-        ss = f"{sec:9.2f}" if isinstance(sec, (int, float)) else f"{sec!s:>9}"
+        it, sec = r.get("iterations"), r.get("solve_seconds")
+        it = "" if it is None else it
+        ss = f"{sec:9.2f}" if isinstance(sec, (int, float)) else f"{'':>9}"
         out.append(f"{r['guess']:<12}{r.get('status')!s:<16}{cs}{it!s:>6}{ss}"
                    + ("  * best" if r.get("best") else ""))
         if r.get("status") != "optimal" and folder is not None:

@@ -19,6 +19,7 @@ from typing import Any
 from climbopt.errors import SpecError
 from climbopt.problem.resolve import load_spec
 from climbopt.problem.spec import read_toml
+from climbopt.runs.solution import solution_figure
 
 EASY = ["task.jump_height=0.04", "task.stride_time=0.14"]
 SINGLES = (  # (key, spec file, overrides, warm-start from key, label)
@@ -124,6 +125,19 @@ def _num(v: Any, fmt: str = "{:.3g}") -> str:
     return fmt.format(v) if isinstance(v, (int, float)) else ""
 
 
+def sweep_table(axis: str, rows: list[dict[str, Any]]) -> list[str]:
+    """The report's table of one sweep (Markdown lines); a point that is not optimal has its
+    status and no figures (its rows hold None, sweep.csv an empty cell)."""
+    lines = [f"| {axis} | status | CoT | iterations | solve s | resim m |",
+             "|---|---|---|---|---|---|"]
+    for x in rows:
+        ok = x["status"] == "optimal"
+        lines.append(f"| {x[axis]} | {x['status']} | {_num(x.get('cot')) if ok else ''} | "
+                     f"{_num(x.get('iterations'), '{:.0f}')} | {_num(x.get('solve_seconds'))} | "
+                     f"{_num(x.get('resim_error_m')) if ok else ''} |")
+    return lines
+
+
 def _write(out, results, folders, rows, plans) -> Path:
     from climbopt import plots
     from climbopt.runs.solution import Solution
@@ -156,11 +170,14 @@ def _write(out, results, folders, rows, plans) -> Path:
     table = []
     for key, _, _, _, label in SINGLES:
         s = results[key]
-        table.append({"variation": label, "status": s.get("status"), "cot": s.get("cot"),
-                      "work shares": _share(s), "peak torque N m": s.get("peak_torque"),
-                      "flight": s.get("flight_fraction"), "lift-off dx mm":
-                      (s.get("liftoff_dx") or 0) * 1e3 if s.get("liftoff_dx") is not None
-                      else None, "active limits": _active(folders[key]),
+        ok = s.get("status") == "optimal"  # not a solution: empty cells, not its last iterate
+        dx = solution_figure(s, "liftoff_dx")
+        table.append({"variation": label, "status": s.get("status"),
+                      "cot": solution_figure(s, "cot"), "work shares": _share(s) if ok else None,
+                      "peak torque N m": solution_figure(s, "peak_torque"),
+                      "flight": solution_figure(s, "flight_fraction"),
+                      "lift-off dx mm": None if dx is None else dx * 1e3,
+                      "active limits": _active(folders[key]) if ok else None,
                       "folder": str(folders[key])})
     with open(out / "table3.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(table[0]))
@@ -172,23 +189,13 @@ def _write(out, results, folders, rows, plans) -> Path:
              "| variation | status | CoT | work shares | peak torque (N m) | flight | "
              "lift-off dx (mm) | limits at their bound |", "|---|---|---|---|---|---|---|---|"]
     for t in table:
-        ok = t["status"] == "optimal"
-        lines.append(f"| {t['variation']} | {t['status']} | {_num(t['cot']) if ok else ''} | "
-                     f"{t['work shares'] if ok else ''} | "
-                     f"{_num(t['peak torque N m']) if ok else ''} | "
-                     f"{_num(t['flight'], '{:.0%}') if ok else ''} | "
-                     f"{_num(t['lift-off dx mm'], '{:.2f}') if ok else ''} | "
-                     f"{t['active limits'] if ok else ''} |")
+        lines.append(f"| {t['variation']} | {t['status']} | {_num(t['cot'])} | "
+                     f"{t['work shares'] or ''} | {_num(t['peak torque N m'])} | "
+                     f"{_num(t['flight'], '{:.0%}')} | {_num(t['lift-off dx mm'], '{:.2f}')} | "
+                     f"{t['active limits'] or ''} |")
     for s, r in rows.items():
         axis = list(plans[s].axes)[0]
-        lines += ["", f"## Sweep `{s}` ({axis})", "",
-                  f"| {axis} | status | CoT | iterations | solve s | resim m |",
-                  "|---|---|---|---|---|---|"]
-        for x in r:
-            ok = x["status"] == "optimal"
-            lines.append(f"| {x[axis]} | {x['status']} | {_num(x.get('cot')) if ok else ''} | "
-                         f"{x.get('iterations', '')} | {_num(x.get('solve_seconds'))} | "
-                         f"{_num(x.get('resim_error_m')) if ok else ''} |")
+        lines += ["", f"## Sweep `{s}` ({axis})", "", *sweep_table(axis, r)]
     lines += ["", "## Figures", ""]
     lines += [f"![{cap}]({f})\n\n{cap}\n" for f, cap in figs]
     page = out / "report.md"

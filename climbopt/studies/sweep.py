@@ -19,7 +19,7 @@ from typing import Any
 
 from climbopt.errors import SpecError
 from climbopt.runs.files import atomic, write_json
-from climbopt.runs.solution import _jsonable
+from climbopt.runs.solution import _jsonable, solution_figure
 from climbopt.studies.executor import RenewingPool, is_worker_death
 from climbopt.studies.sweep_plan import SweepPlan, SweepPoint
 
@@ -119,7 +119,7 @@ class _Progress:
         width = 24
         done = int(width * self.k / self.n)
         vals = ", ".join(f"{k}={v}" for k, v in p.values.items())
-        cot = s.get("cot")
+        cot = solution_figure(s, "cot")
         cot_s = f"CoT {cot:.4g}" if isinstance(cot, (int, float)) else ""
         print(f"[{'#' * done}{'.' * (width - done)}] {self.k}/{self.n} "
               f"{time.perf_counter() - self.t0:6.1f}s  point {p.index} ({vals}): "
@@ -202,7 +202,8 @@ def _run_sweep(plan, out, jobs, track, executor, resume, point_fn):
 
     def submit(p: SweepPoint) -> None:
         if p.spec.hash() in done_before:  # resumed: finished in an earlier sweep
-            finish(p, done_before[p.spec.hash()][1], log=not _logged(p, folders[p.index]))
+            finish(p, done_before[p.spec.hash()][1],
+                   log=parent is not None and not _logged(p, folders[p.index]))
             resumed.add(p.index)
             return
         _set_aside(folders[p.index])
@@ -379,10 +380,10 @@ def _row(p: SweepPoint, s: dict[str, Any], folder: Path, resumed: bool = False,
                            "resumed": resumed, "worker_deaths": deaths,
                            "spec_hash": p.spec.hash()}
     row.update(p.values)
-    for k in COLUMNS[3:-1]:
-        row[k] = s.get(k, "")
-    for k, v in (s.get("work_fraction") or {}).items():
-        row[f"work_fraction.{k}"] = v
+    for k in COLUMNS[3:-1]:  # None (an empty cell): not a solution's figure, or missing
+        row[k] = solution_figure(s, k)
+    for k in s.get("work_fraction") or {}:
+        row[f"work_fraction.{k}"] = solution_figure(s, f"work_fraction.{k}")
     row["folder"] = str(folder)
     return row
 

@@ -32,6 +32,7 @@ def test_three_point_parallel_sweep_twice(tmp_path, monkeypatch):
     a, b = _rows(tmp_path / "a"), _rows(tmp_path / "b")
     assert [r["status"] for r in a] == ["optimal", "optimal", "infeasible"]
     assert [r["cot"] for r in a[:2]] == [r["cot"] for r in b[:2]]  # bit for bit, as text
+    assert a[2]["cot"] == a[2]["peak_torque"] == "" and a[2]["iterations"]  # no figures
     assert (tmp_path / "a" / "sweep.png").is_file()
     from climbopt.tracking.store import client
 

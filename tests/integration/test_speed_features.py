@@ -128,6 +128,8 @@ def test_multistart_picks_best_and_logs_all(tmp_path, monkeypatch):
         logged = list(csv.DictReader(fh))
     assert [r["guess"] for r in logged] == ["default", "hold", "linear"]
     assert [r["best"] for r in logged] == ["False", "True", "False"]
+    assert [r["cot"] for r in logged] == ["2.0", "1.5", ""]  # the infeasible guess: no CoT
+    assert logged[2]["iterations"] == "10"
     assert (tmp_path / "multistart.json").exists()
 
 
