@@ -104,8 +104,9 @@ def _print_summary(s: dict, folder: Path) -> None:
             print(line)
         print("              not a solution: the figures below are the solver's last iterate")
     print(f"CoT           {g('cot')}   (objective {g('objective')})")
-    wf = s.get("work_fraction", {})
-    print("work shares   " + "  ".join(f"{k} {v:.2f}" for k, v in wf.items()))
+    from climbopt.labels import work_shares
+
+    print("work shares   " + work_shares(s))
     print(f"flight        {g('flight_fraction', '{:.0%}')} of the stride; lift-off dx "
           f"{s.get('liftoff_dx', float('nan')) * 1e3:.2f} mm")
     print(f"peak torque   {g('peak_torque')} N m; peak power {g('peak_power')} W (NLP), "

@@ -1,8 +1,9 @@
 """Words and units for figures: readable joint names and axis labels of spec fields.
 
-``joint_label("alpha_A")`` -> ``"hip A"``: the joint letters of the built-in morphologies (A hip,
-B knee, C tail, D ankle) and a fallback that turns any other coordinate name into words
-(``alpha_E`` -> ``joint E``, ``theta_wing`` -> ``theta wing``). ``axis_label(key)`` gives an
+``joint_label("alpha_A", labels)`` -> ``"hip A"``: the words a morphology gives its joints
+(``Morphology.joint_labels``, kept on the model as ``Model.joint_labels`` and in a run's
+summary as ``joint_labels``), else the coordinate's name in words (``alpha_E`` -> ``joint E``,
+``theta_wing`` -> ``theta wing``); nothing here knows a morphology. ``axis_label(key)`` gives an
 axis label with its unit and the factor from SI to that unit (``task.jump_height`` ->
 ``("jump height (mm)", 1e3)``); ``metric_label`` does the same for summary figures (``cot`` ->
 ``CoT``). Unknown keys fall back to their last part in words, with the unit a morphology
@@ -12,9 +13,8 @@ parameter declares when one is given.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-
-JOINT_LETTERS = {"A": "hip", "B": "knee", "C": "tail", "D": "ankle"}
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 #: spec field -> (words, unit, factor from SI)
 FIELDS = {
@@ -40,12 +40,23 @@ METRICS = {
 }
 
 
-def joint_label(name: str) -> str:
-    """A coordinate's name in words: ``alpha_A`` -> ``hip A``."""
+def joint_label(name: str, labels: Mapping[str, str] | None = None) -> str:
+    """A coordinate's name in words: the morphology's own (``labels[name]``: ``alpha_A`` ->
+    ``hip A``), else ``alpha_X`` -> ``joint X`` and underscores as spaces."""
+    if labels and labels.get(name):
+        return str(labels[name])
     prefix, _, rest = str(name).partition("_")
     if prefix == "alpha" and rest:
-        return f"{JOINT_LETTERS[rest]} {rest}" if rest in JOINT_LETTERS else f"joint {rest}"
+        return f"joint {rest}"
     return str(name).replace("_", " ")
+
+
+def work_shares(summary: Mapping[str, Any], sep: str = "  ") -> str:
+    """``hip A 0.58  knee B 0.36  tail C 0.06``: a summary's work fractions per joint, named
+    by its ``joint_labels``."""
+    labels = summary.get("joint_labels") or {}
+    return sep.join(f"{joint_label(k, labels)} {v:.2f}"
+                    for k, v in (summary.get("work_fraction") or {}).items())
 
 
 def axis_label(key: str, unit: str | None = None) -> tuple[str, float]:

@@ -155,7 +155,7 @@ def energy_work(model: Model, sol: Solution, phases, path: Path) -> Path:
     styles = ["--", "-.", ":", (0, (5, 1, 1, 1, 1, 1))]
     for i, name in enumerate(model.actuated):
         ax.plot(t * 1e3, W[:, i] * 1e3, ls=styles[i % len(styles)], color=f"C{i + 3}",
-                label=f"work, {joint_label(name)}")
+                label=f"work, {joint_label(name, model.joint_labels)}")
     ax.plot(t * 1e3, W.sum(axis=1) * 1e3, "k-", lw=1.5, label="work, all joints")
     ax.set_xlabel("time (ms)")
     ax.set_ylabel("energy (mJ)")

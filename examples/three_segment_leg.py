@@ -21,6 +21,8 @@ class ThreeSegmentLeg(Morphology):
               "l_tail": Param(4e-2, "m", "tail"), "g": Param(9.81, "m/s^2", "gravity"),
               "r": Param(1e-4, "N m s/rad", "joint damping", lower=0.0, strict=False)}
     force_min = {"tail_x": 1e-6}
+    joint_labels = {"alpha_A": "hip A", "alpha_B": "knee B", "alpha_D": "ankle D",
+                    "alpha_C": "tail C"}
 
     def declare(self, p):
         body, points = elliptic_body("body", p["m_body"], p["a"], p["b"], {"body": (0.0, 0.0)})

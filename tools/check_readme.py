@@ -4,7 +4,8 @@
                                             # prints"), from `climbopt run runs/nominal.toml`
     python tools/check_readme.py --compare  # also the table of `climbopt compare`
 
-Each quoted line is compared with the fresh one number by number: every figure must be the same
+Each quoted line is compared with the fresh one word by word (the joints by the morphology's
+names: ``hip A``, not ``alpha_A``) and number by number: every figure must be the same
 as printed (the README rounds as the command does), except times in seconds, which may differ
 by a factor of up to ``--time-factor`` (default 3: machines and load differ), and round-off
 below 1e-12 (the impact error), which only has to stay below it. The ``saved`` line is not

@@ -48,6 +48,7 @@ class Model:
         self.params = resolve_params(morph, overrides or {})
         self.name = morph.name
         self.coordinates = self.sym.coordinates
+        self.joint_labels = dict(morph.joint_labels)  # coordinate -> words (may be partial)
         self.actuated = self.sym.actuated
         self.contact_groups = dict(self.sym.groups)
         self.contacts = self.sym.contact_names

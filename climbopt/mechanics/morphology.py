@@ -36,6 +36,10 @@ class Morphology(ABC):
     #: Default contact-force bounds (N or N m) keyed by constraint name; the spec may override.
     force_min: ClassVar[dict[str, float]] = {}
     force_max: ClassVar[dict[str, float]] = {}
+    #: Words for the joint coordinates (``{"alpha_A": "hip A"}``), for the console and the
+    #: figures (:func:`climbopt.labels.joint_label`); a coordinate without one is named from
+    #: its own name (``alpha_E`` -> ``joint E``).
+    joint_labels: ClassVar[dict[str, str]] = {}
 
     def __init__(self, options: Any = None):
         self.options = options if options is not None else self.Options()

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from climbopt.labels import joint_label
 from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import Constraint, StageStructure
 from climbopt.problem.spec import Spec
@@ -98,6 +99,7 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec,
         "cot": W / (m.total_mass * g * dy), "objective": res.objective,
         "work": dict(zip(m.actuated, work.tolist())),
         "work_fraction": dict(zip(m.actuated, (work / W if W > 0 else work).tolist())),
+        "joint_labels": {a: joint_label(a, m.joint_labels) for a in m.actuated},
         "work_total": W, "potential_energy": m.total_mass * g * dy,
         "flight_fraction": sum(d for d, ph in zip(durations, ocp.phases)
                                if not ph.contacts) / spec.task.stride_time,

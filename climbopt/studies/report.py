@@ -107,8 +107,9 @@ def _log_page(parent, out: Path) -> None:
 
 
 def _share(s: dict[str, Any]) -> str:
-    wf = s.get("work_fraction") or {}
-    return " / ".join(f"{k.split('_')[-1]} {v:.2f}" for k, v in wf.items())
+    from climbopt.labels import work_shares
+
+    return work_shares(s, " / ")
 
 
 def _active(folder: Path) -> str:

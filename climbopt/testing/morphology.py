@@ -282,6 +282,15 @@ def test_default_pose_touches_wall(morphology_model):
         assert m.point(p, q)[0] == pytest.approx(0.0, abs=1e-12)
 
 
+@contract(HOOK)
+def test_joint_labels_name_coordinates(morphology_model):
+    """``joint_labels`` (optional) gives words to coordinates the morphology has."""
+    m = morphology_model
+    for k, words in type(m.morph).joint_labels.items():
+        assert k in m.coordinates, f"joint_labels names {k!r}, not a coordinate"
+        assert isinstance(words, str) and words.strip(), f"joint_labels[{k!r}] has no words"
+
+
 # -- the CasADi building blocks the backends replay agree with the numeric model ----------------
 @contract(HOOK)
 def test_symbolic_blocks_agree_with_numeric_model(morphology_model):

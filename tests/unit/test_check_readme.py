@@ -37,6 +37,18 @@ def test_a_changed_figure_or_slow_time_disagrees():
     assert check.diff_lines(QUOTED, slow, time_factor=20) == []
 
 
+def test_joint_names_are_words_and_compared():
+    """The work-shares line names the joints in words (the morphology's labels); a README
+    that still says ``alpha_A`` disagrees with the printout."""
+    fresh = ["work shares   hip A 0.58  knee B 0.36  tail C 0.06"]
+    assert check.diff_lines(fresh, fresh) == []
+    assert len(check.diff_lines(["work shares   alpha_A 0.58  alpha_B 0.36  alpha_C 0.06"],
+                                fresh)) == 1
+    readme = (ROOT / "README.md").read_text()
+    (line,) = [ln for ln in check.nominal_block(readme) if ln.startswith("work shares")]
+    assert check.NUMBER.sub("#", line).split() == check.NUMBER.sub("#", fresh[0]).split(), line
+
+
 def test_readme_blocks_are_found():
     readme = (ROOT / "README.md").read_text()
     block = check.nominal_block(readme)

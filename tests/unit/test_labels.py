@@ -6,15 +6,33 @@ import tomllib
 
 import pytest
 
-from climbopt.labels import axis_label, joint_label, metric_label, spans_decades
+from climbopt.labels import axis_label, joint_label, metric_label, spans_decades, work_shares
 from climbopt.tomlw import dumps
 
 
-@pytest.mark.parametrize("name, words", [("alpha_A", "hip A"), ("alpha_B", "knee B"),
-                                         ("alpha_C", "tail C"), ("alpha_D", "ankle D"),
-                                         ("alpha_E", "joint E"), ("theta_wing", "theta wing")])
-def test_joint_label(name, words):
+@pytest.mark.parametrize("name, words", [("alpha_A", "joint A"), ("alpha_E", "joint E"),
+                                         ("theta_wing", "theta wing")])
+def test_joint_label_without_the_morphologys_words(name, words):
     assert joint_label(name) == words
+    assert joint_label(name, {"alpha_B": "knee B"}) == words
+
+
+@pytest.mark.parametrize("morphology, words", [
+    ("tail", {"alpha_A": "hip A", "alpha_B": "knee B", "alpha_C": "tail C"}),
+    ("ankle", {"alpha_A": "hip A", "alpha_B": "knee B", "alpha_D": "ankle D"}),
+    ("displaced-joints", {"alpha_A": "hip A", "alpha_B": "knee B", "alpha_C": "tail C"})])
+def test_joint_labels_come_from_the_morphology(morphology, words):
+    import climbopt
+
+    m = climbopt.morphology(morphology)
+    assert {a: joint_label(a, m.joint_labels) for a in m.actuated} == words
+
+
+def test_work_shares_line():
+    s = {"work_fraction": {"alpha_A": 0.581, "alpha_B": 0.36, "alpha_C": 0.059},
+         "joint_labels": {"alpha_A": "hip A", "alpha_B": "knee B", "alpha_C": "tail C"}}
+    assert work_shares(s) == "hip A 0.58  knee B 0.36  tail C 0.06"
+    assert work_shares({"work_fraction": {"alpha_A": 1.0}}, " / ") == "joint A 1.00"
 
 
 def test_axis_labels_have_units():

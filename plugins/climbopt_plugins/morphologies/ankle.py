@@ -35,6 +35,7 @@ class Ankle(Morphology):
                    strict=False),
         "g": _TAIL["g"],
     }
+    joint_labels = {"alpha_A": "hip A", "alpha_B": "knee B", "alpha_D": "ankle D"}
 
     def declare(self, p):
         base, points, leg = body_and_leg(p)

@@ -66,6 +66,7 @@ class Tail(Morphology):
         "g": Param(9.81, "m/s^2", "gravity"),
     }
     force_min = {"tail_x": 1e-6}
+    joint_labels = {"alpha_A": "hip A", "alpha_B": "knee B", "alpha_C": "tail C"}
 
     def declare(self, p, hip=(0.0, 0.0), tail_joint=(0.0, 0.0)):
         """The declaration, with the hip A and the tail joint C at ``hip`` and ``tail_joint``
