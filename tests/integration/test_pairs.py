@@ -39,9 +39,12 @@ def _solve(t, b, overrides, progress=None):
 
 def _check_progress(infos, sol):
     """The progress calls (ON_ITERATION) of a backend that reports progress: one per IPOPT
-    iteration, numbered from 0, ending at the returned optimum, feasible there, in order."""
+    iteration (a restoration phase may repeat a number), from 0 to the returned count, ending
+    at the returned optimum, feasible there, in order."""
     s = sol.summary
-    assert [i["iteration"] for i in infos] == list(range(s["iterations"] + 1))
+    its = [i["iteration"] for i in infos]
+    assert its[0] == 0 and its[-1] == s["iterations"] and len(its) >= s["iterations"] + 1
+    assert all(0 <= b - a <= 1 for a, b in zip(its, its[1:])), its
     assert abs(infos[-1]["objective"] - s["objective"]) <= 1e-9 * max(1.0, abs(s["objective"]))
     assert infos[-1]["infeasibility"] < TOL and infos[0]["infeasibility"] > 1e-3
     assert all(a["elapsed"] <= b["elapsed"] for a, b in zip(infos, infos[1:]))
@@ -68,11 +71,30 @@ def small_progress():
     return {}
 
 
+def _fpu_control() -> bytes:
+    """The x87 control word and the MXCSR control bits (x86-64 glibc's fenv_t), or b"" on
+    other machines."""
+    import ctypes
+    import ctypes.util
+    import platform
+
+    if platform.machine() not in ("x86_64", "AMD64"):
+        return b""
+    env = ctypes.create_string_buffer(256)
+    ctypes.CDLL(ctypes.util.find_library("m")).fegetenv(env)
+    mxcsr = int.from_bytes(env.raw[28:32], "little") & ~0x3F  # without the exception flags
+    return env.raw[:2] + mxcsr.to_bytes(4, "little")
+
+
 @pytest.mark.parametrize("t,b", PAIRS, ids=[f"{t}-{b}" for t, b in PAIRS])
 def test_pair_small(t, b, small_solutions, small_progress):
     reports = registry().get("backend", b).reports_progress
     infos: list[dict] = []
+    fpu = _fpu_control()
     problem, sol = _solve(t, b, SMALL, infos if reports else None)
+    # a solve leaves the process's floating-point state alone (PyNumero's ASL sets the x87
+    # FPU to 53 bits: later casadi solves in the process then took other iterates)
+    assert _fpu_control() == fpu, (fpu.hex(), _fpu_control().hex())
     _check(problem, sol, 1e-3)
     small_solutions[(t, b)] = sol.summary["cot"]
     if reports:

@@ -320,8 +320,11 @@ class PyomoBackend(Backend):
         from pyomo.contrib.pynumero.interfaces.cyipopt_interface import CyIpoptNLP
         from pyomo.contrib.pynumero.interfaces.pyomo_nlp import PyomoNLP
 
+        from climbopt_plugins.backends.pyomo_setup import kept_fpu_state
+
         t0 = time.perf_counter()
-        nlp = PyomoNLP(self.m)
+        with kept_fpu_state():  # ASL sets the x87 FPU to 53 bits for the process (pyomo_setup)
+            nlp = PyomoNLP(self.m)
         # the NL writer orders variables and rows its own way: map them to ours
         vidx = np.array(nlp.get_primal_indices(self._vars), int)
         rows = [(i, c) for i, c in enumerate(self._rows) if c is not None]
@@ -344,8 +347,9 @@ class PyomoBackend(Backend):
             zl[vidx] = np.maximum(-lam_x0, 0.0)
             zu[vidx] = np.maximum(lam_x0, 0.0)
             kw = {"lagrange": yn, "zl": zl, "zu": zu}
-        x, info = problem.solve(xn, **kw)
-        problem.close()
+        with kept_fpu_state():
+            x, info = problem.solve(xn, **kw)
+            problem.close()
         xs = np.asarray(x)[vidx]
         lam_g = np.zeros(len(self._rows))
         lam_g[rpos] = np.asarray(info["mult_g"])[cidx]

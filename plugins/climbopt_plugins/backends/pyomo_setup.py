@@ -17,6 +17,9 @@ reports what is there without building. The whole recipe (docs/backends.md)::
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ctypes
+import ctypes.util
 import os
 import sys
 from pathlib import Path
@@ -51,6 +54,35 @@ def library_path() -> Path | None:
             if p.is_file():
                 return p
     return None
+
+
+@contextlib.contextmanager
+def kept_fpu_state():
+    """Run the block with the process's floating-point environment put back afterwards.
+
+    PyNumero's ASL library sets the x87 FPU to 53-bit precision for the whole process when it
+    reads an NL file (``fpinit_ASL``; control word 0x37f -> 0x27f). Everything computed later in
+    long double then differs, CasADi's symbolic work among it: a casadi solve after a pyomo
+    solve in the same process took other iterates (the small multiple-shooting problem: 60
+    iterations instead of 47), and ``climbopt compare``'s figures depended on the pairs' order.
+    Without glibc's ``fegetenv``/``fesetenv`` the block runs as it is."""
+    libm = _libm()
+    env = ctypes.create_string_buffer(256)  # fenv_t is 32 bytes on x86-64 glibc
+    saved = libm is not None and libm.fegetenv(env) == 0
+    try:
+        yield
+    finally:
+        if saved:
+            libm.fesetenv(env)
+
+
+def _libm():
+    name = ctypes.util.find_library("m")
+    try:
+        libm = ctypes.CDLL(name) if name else None
+        return libm if libm is not None and hasattr(libm, "fesetenv") else None
+    except OSError:  # pragma: no cover
+        return None
 
 
 def status() -> dict[str, str]:
