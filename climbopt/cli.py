@@ -186,6 +186,11 @@ def main(argv=None) -> int:
     except SpecError as exc:
         print(f"climbopt: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader left (`| head`): what was done is saved; end quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # as a SIGPIPE would
     ap.error(f"unknown command {args.command!r}")
     return 2
 
@@ -336,7 +341,10 @@ def _sweep(args) -> int:
         if executor is not None:
             executor.shutdown()
     axes = list(pl.axes)
-    print("  ".join(f"{a:>18}" for a in axes) + f"  {'status':>14}  {pl.metric:>10}  iter")
+    from climbopt.labels import metric_label
+
+    print("  ".join(f"{a:>18}" for a in axes) + f"  {'status':>14}  "
+          f"{metric_label(pl.metric):>10}  iter")
     for r in rows:
         m = r.get(pl.metric) if r["status"] == "optimal" else None  # no value: not a solution
         ms = f"{m:10.4g}" if isinstance(m, (int, float)) else f"{'':>10}"

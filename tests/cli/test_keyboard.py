@@ -205,3 +205,18 @@ def test_tracked_run_is_named_by_its_overrides(tmp_path, monkeypatch):
     assert runs[0].info.run_name == ("nominal: segments=3, jump_height=0.04, "
                                      "stride_time=0.14")
     assert runs[0].data.tags["climbopt.folder"] == str(tmp_path / "t")
+
+
+def test_closed_output_pipe_ends_quietly():
+    """``climbopt validate SPEC | head -1``: the reader leaves early; no traceback."""
+    import os
+    import subprocess
+    import sys
+
+    r, w = os.pipe()
+    os.close(r)  # the reader is gone before the first line
+    p = subprocess.run([sys.executable, "-m", "climbopt.cli", "validate", NOMINAL], stdout=w,
+                       stderr=subprocess.PIPE, text=True, timeout=120)
+    os.close(w)
+    assert "Traceback" not in p.stderr and "Error" not in p.stderr, p.stderr
+    assert p.returncode == 141
