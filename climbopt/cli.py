@@ -104,8 +104,9 @@ def _print_summary(s: dict, folder: Path) -> None:
             print(line)
         print("              not a solution: the figures below are the solver's last iterate")
     print(f"CoT           {g('cot')}   (objective {g('objective')})")
-    wf = s.get("work_fraction", {})
-    print("work shares   " + "  ".join(f"{k} {v:.2f}" for k, v in wf.items()))
+    from climbopt.labels import work_shares
+
+    print("work shares   " + work_shares(s))
     print(f"flight        {g('flight_fraction', '{:.0%}')} of the stride; lift-off dx "
           f"{s.get('liftoff_dx', float('nan')) * 1e3:.2f} mm")
     print(f"peak torque   {g('peak_torque')} N m; peak power {g('peak_power')} W (NLP), "
@@ -215,6 +216,11 @@ def main(argv=None) -> int:
     except SpecError as exc:
         print(f"climbopt: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader left (`| head`): what was done is saved; end quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # as a SIGPIPE would
     ap.error(f"unknown command {args.command!r}")
     return 2
 
@@ -381,7 +387,10 @@ def _sweep(args) -> int:
         if executor is not None:
             executor.shutdown()
     axes = list(pl.axes)
-    print("  ".join(f"{a:>18}" for a in axes) + f"  {'status':>14}  {pl.metric:>10}  iter")
+    from climbopt.labels import metric_label
+
+    print("  ".join(f"{a:>18}" for a in axes) + f"  {'status':>14}  "
+          f"{metric_label(pl.metric):>10}  iter")
     for r in rows:
         m = r.get(pl.metric) if r["status"] == "optimal" else None  # no value: not a solution
         ms = f"{m:10.4g}" if isinstance(m, (int, float)) else f"{'':>10}"

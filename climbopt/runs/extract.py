@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from climbopt.labels import joint_label
 from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import Constraint, StageStructure
 from climbopt.problem.spec import Spec
@@ -117,6 +118,7 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec, build_seconds: f
         "cot": W / weight_height, "objective": res.objective,
         "work": dict(zip(m.actuated, work.tolist())),
         "work_fraction": dict(zip(m.actuated, (work / W if W > 0 else work).tolist())),
+        "joint_labels": {a: joint_label(a, m.joint_labels) for a in m.actuated},
         "work_total": W, "potential_energy": weight_height,
         "work_counting": work_counting,
         "cot_absolute": float(total_abs.sum()) / weight_height,

@@ -37,6 +37,7 @@ class Ankle(Morphology):
         "g": _TAIL["g"],
     }
     pose_params = POSE_PARAMS
+    joint_labels = {"alpha_A": "hip A", "alpha_B": "knee B", "alpha_D": "ankle D"}
 
     def declare(self, p):
         base, points, leg = body_and_leg(p)
