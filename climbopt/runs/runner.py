@@ -238,6 +238,7 @@ def _track(tracked, summary: dict[str, Any], folder: Path, status: str) -> None:
 def _end_killed(folder: Path, summary: dict[str, Any], tracked) -> None:
     """A killed run's summary, then its MLflow run ended KILLED (a second signal during the
     logging leaves that to the tracking helper, which ends the run KILLED when we exit)."""
+    _announce("ending")
     try:
         tracked = _with_run_id(tracked, summary)
     except KeyboardInterrupt:

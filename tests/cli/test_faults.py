@@ -41,22 +41,24 @@ def _stages(tmp_path) -> list[str]:
         return []
 
 
-def _signal_at(tmp_path, stage: str, sig: int, args=(), delay: float = 0.0, timeout=180):
-    """Run ``climbopt run`` and send ``sig`` as soon as it begins ``stage``; (exit code,
+def _signal_at(tmp_path, stage: str, sig: int, args=(), delay: float = 0.0, timeout=180,
+               then: tuple[str, int, float] | None = None):
+    """Run ``climbopt run`` and send ``sig`` as soon as it begins ``stage`` (and, with
+    ``then = (stage2, sig2, delay2)``, ``sig2`` once it begins ``stage2``); (exit code,
     stderr, stages seen)."""
     out = tmp_path / "run"
     p = subprocess.Popen([*CLI, "run", NOMINAL, *SMALL, *args, "--out", str(out)],
                          env=_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, cwd=tmp_path)
-    t0, sent = time.time(), False
-    while p.poll() is None and time.time() - t0 < timeout:
-        if not sent and stage in _stages(tmp_path):
-            time.sleep(delay)
-            p.send_signal(sig)
-            sent = True
+    plan = [(stage, sig, delay), *([then] if then else [])]
+    t0 = time.time()
+    while p.poll() is None and time.time() - t0 < timeout and plan:
+        if plan[0][0] in _stages(tmp_path):
+            time.sleep(plan[0][2])
+            p.send_signal(plan.pop(0)[1])
         time.sleep(0.005)
     _, err = p.communicate(timeout=60)
-    assert sent, f"stage {stage!r} never began: {_stages(tmp_path)}; {err}"
+    assert not plan, f"stage {plan[0][0]!r} never began: {_stages(tmp_path)}; {err}"
     return p.returncode, err, _stages(tmp_path)
 
 
@@ -119,6 +121,19 @@ def test_signal_inside_ipopt_is_killed_not_failed(tmp_path, sig):
     s = _killed_run_checks(tmp_path, code, err, "solve")
     assert "during solve" in s["message"]
     assert stages[-1] == "solve"  # nothing re-simulated or drawn
+
+
+@pytest.mark.parametrize("first,second,delay", [
+    pytest.param("build", signal.SIGTERM, 0.2, id="build-then-term"),
+    pytest.param("figures", signal.SIGINT, 0.0, marks=pytest.mark.slow, id="figures-then-int")])
+def test_second_signal_while_logging_the_killed_run(tmp_path, first, second, delay):
+    """A second signal while the run records itself killed (its summary, then its MLflow run,
+    whose helper may still be opening the store) still ends it killed: exit 3, no traceback,
+    the MLflow run KILLED (not lost, not RUNNING)."""
+    code, err, stages = _signal_at(tmp_path, first, signal.SIGINT,
+                                   then=("ending", second, delay))
+    _killed_run_checks(tmp_path, code, err, first)
+    assert "ending" in stages
 
 
 def _read_with_timeout(stream, seconds: float) -> bool:
