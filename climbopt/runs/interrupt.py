@@ -4,6 +4,12 @@ While :func:`handling` is active, either signal records itself and raises :class
 (a ``KeyboardInterrupt``). CasADi, IPOPT and CVODES may swallow that exception (IPOPT then
 returns ``NonIpopt_Exception_Thrown``, CVODES an error the caller never sees), so the run also
 calls :func:`check` after every stage: a signal received since the run began raises there.
+
+Once an interrupt has been raised the run is ending (its summary says ``killed``, its MLflow run
+is ended KILLED): a further signal is recorded, not raised, so that the ending is never cut off
+half-way by a traceback, except inside :func:`abortable` blocks (waits on the tracking store,
+which may hang): a second Ctrl-C cuts those short, and the tracking helper ends the MLflow run
+KILLED when the process exits.
 """
 
 from __future__ import annotations
@@ -30,10 +36,15 @@ class Interrupted(KeyboardInterrupt):
 
 
 _received: list[int] = []
+_state = {"ending": False, "abortable": 0, "deferred": 0}
 
 
 def _handler(signum, frame):
     _received.append(signum)
+    if _state["ending"] and not _state["abortable"]:
+        _state["deferred"] += 1  # recorded; the ending goes on
+        return
+    _state["ending"] = True
     raise Interrupted(signum)
 
 
@@ -45,7 +56,22 @@ def received() -> int | None:
 def check() -> None:
     """Raise :class:`Interrupted` if a signal was received (and perhaps swallowed)."""
     if _received:
+        _state["ending"] = True
         raise Interrupted(_received[0])
+
+
+@contextlib.contextmanager
+def abortable() -> Iterator[None]:
+    """A block that a signal interrupts even while the run is ending (a wait on the store); a
+    signal received since the ending began, and not yet raised, interrupts it at once."""
+    if _state["deferred"]:
+        _state["deferred"] = 0
+        raise Interrupted(_received[-1])
+    _state["abortable"] += 1
+    try:
+        yield
+    finally:
+        _state["abortable"] -= 1
 
 
 def reason(exc: BaseException) -> str:
@@ -62,6 +88,7 @@ def handling() -> Iterator[None]:
         return
     old = {s: signal.getsignal(s) for s in SIGNALS}
     _received.clear()
+    _state.update(ending=False, abortable=0, deferred=0)
     for s in SIGNALS:
         signal.signal(s, _handler)
     try:

@@ -189,16 +189,27 @@ def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures, p
             raise why from exc
         summary = {**base, **(sol.summary if sol else {}), "status": "failed", "success": False,
                    "complete": False, "message": f"{type(exc).__name__}: {exc}"}
-        tracked = _with_run_id(tracked, summary)
         try:
-            write_text(folder / "traceback.txt", traceback.format_exc())
-            _write_summary(folder, summary)
-        except OSError as exc2:
-            _write_failed(summary, "summary.json", exc2)
+            _end_failed(folder, summary, tracked)
+        except KeyboardInterrupt as why:  # interrupted while it logged the failure: killed
+            summary.update(status="killed", complete=False,
+                           message=f"{interrupt.reason(why)} during logging ({summary['message']})")
+            _end_killed(folder, summary, tracked)
+            raise
         sol = Solution({}, summary)
-        if tracked:
-            _track(tracked, sol.summary, folder, "failed")
     return sol, folder
+
+
+def _end_failed(folder: Path, summary: dict[str, Any], tracked) -> None:
+    """A failed run's traceback and summary, then its MLflow run ended FAILED."""
+    tracked = _with_run_id(tracked, summary)
+    try:
+        write_text(folder / "traceback.txt", traceback.format_exc())
+        _write_summary(folder, summary)
+    except OSError as exc2:
+        _write_failed(summary, "summary.json", exc2)
+    if tracked:
+        _track(tracked, summary, folder, "failed")
 
 
 def _with_run_id(tracked, summary: dict[str, Any]):
@@ -236,11 +247,16 @@ def _track(tracked, summary: dict[str, Any], folder: Path, status: str) -> None:
 
 
 def _end_killed(folder: Path, summary: dict[str, Any], tracked) -> None:
-    """A killed run's summary, then its MLflow run ended KILLED (a second signal during the
-    logging leaves that to the tracking helper, which ends the run KILLED when we exit)."""
+    """A killed run's summary, then its MLflow run ended KILLED. Further signals are recorded,
+    not raised (``runs.interrupt``), except while this waits on the tracking helper: a second
+    signal then cuts the logging short, and the helper, which outlives us, ends the MLflow run
+    KILLED (creating it first if it was still opening the store)."""
+    from climbopt.runs import interrupt
+
     _announce("ending")
     try:
-        tracked = _with_run_id(tracked, summary)
+        with interrupt.abortable():
+            tracked = _with_run_id(tracked, summary)
     except KeyboardInterrupt:
         tracked = None
     try:
@@ -249,7 +265,8 @@ def _end_killed(folder: Path, summary: dict[str, Any], tracked) -> None:
         _write_failed(summary, "summary.json", exc)
     if tracked:
         try:
-            log_summary(tracked, summary, folder, "killed")
+            with interrupt.abortable():
+                log_summary(tracked, summary, folder, "killed")
         except (KeyboardInterrupt, Exception):  # noqa: BLE001 - the helper ends it KILLED
             pass
 

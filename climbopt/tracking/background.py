@@ -29,6 +29,37 @@ def _detach(parent_end) -> int:
     return parent
 
 
+def _fork(target, *args) -> int:
+    """``target(*args)`` in a forked child; its process id. Not a ``multiprocessing.Process``:
+    at the caller's exit multiprocessing would SIGTERM a daemonic helper (a run still being
+    created is then lost) or wait for a non-daemonic one (which waits for the caller)."""
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child
+        code = 0
+        try:
+            target(*args)
+        except BaseException:  # noqa: BLE001 - nobody to tell
+            code = 1
+        finally:
+            os._exit(code)
+    return pid
+
+
+def _reap(pid: int, timeout: float) -> None:
+    """Collect the helper ``pid`` once it has exited (up to ``timeout`` s)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            done, _ = os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if done or time.monotonic() > deadline:
+            return
+        time.sleep(0.02)
+
+
 def _sidecar_main(conn, parent_end, experiment, run_name, tags, parent_run_id, uri) -> None:
     """The tracking process of one run: opens the store (about 2-3 s of imports and schema
     checks, in parallel with the solve), creates the run, then performs what it is sent.
@@ -50,9 +81,16 @@ def _sidecar_main(conn, parent_end, experiment, run_name, tags, parent_run_id, u
                 pass
         os._exit(0)
 
-    signal.signal(signal.SIGTERM, killed)
+    def term(*_):  # before the run exists, SIGTERM waits for it: it is ended, not lost
+        if state["run"] is None:
+            state["term"] = True
+        else:
+            killed()
+
+    signal.signal(signal.SIGTERM, term)
     try:
-        state["run"] = run = TrackedRun(experiment, run_name, tags, parent_run_id, uri)
+        run = TrackedRun(experiment, run_name, tags, parent_run_id, uri)
+        state["run"] = run
     except BaseException as exc:  # noqa: BLE001 - reported to the parent
         try:
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
@@ -60,7 +98,7 @@ def _sidecar_main(conn, parent_end, experiment, run_name, tags, parent_run_id, u
             pass
         return
     try:
-        if os.getppid() != parent:
+        if os.getppid() != parent or state.get("term"):
             killed()
         conn.send(("ready", run.run_id))
     except OSError:  # the caller died while the store opened
@@ -109,13 +147,10 @@ class BackgroundRun:
         if "fork" not in mp.get_all_start_methods():
             self._local = TrackedRun(experiment, run_name, tags, parent_run_id, uri)
             return
-        ctx = mp.get_context("fork")
-        self._conn, child = ctx.Pipe()
+        self._conn, child = mp.Pipe()
         self._pending = 1  # "ready"
-        self._proc = ctx.Process(target=_sidecar_main, daemon=True,
-                                 args=(child, self._conn, experiment, run_name, tags,
-                                       parent_run_id, uri))
-        self._proc.start()
+        self._pid = _fork(_sidecar_main, child, self._conn, experiment, run_name, tags,
+                          parent_run_id, uri)
         child.close()
 
     def _reply(self):
@@ -165,7 +200,7 @@ class BackgroundRun:
     def end(self, status: str = "FINISHED") -> None:
         self._call("end", status)
         if self._local is None:
-            self._proc.join(30)
+            _reap(self._pid, 30)
 
 
 def _guard_main(conn, parent_end, run_id: str, uri: str) -> None:

@@ -133,3 +133,28 @@ def test_interrupt_flag_survives_a_swallowed_exception():
             interrupt.check()
         assert "SIGTERM" in e.value.reason
     assert signal.getsignal(signal.SIGTERM) == before
+
+
+def _deliver(sig: int) -> None:
+    os.kill(os.getpid(), sig)
+    signal.pthread_sigmask(signal.SIG_BLOCK, [])  # a point where handlers run
+
+
+def test_a_signal_while_the_run_ends_is_recorded_except_in_abortable_waits():
+    with interrupt.handling():
+        with pytest.raises(interrupt.Interrupted):
+            _deliver(signal.SIGINT)
+        _deliver(signal.SIGTERM)  # the run is ending: recorded, not raised
+        assert interrupt.received() == signal.SIGINT
+        with pytest.raises(interrupt.Interrupted) as e:  # the recorded one cuts a wait short
+            with interrupt.abortable():
+                raise AssertionError("not reached")
+        assert e.value.signum == signal.SIGTERM
+        with pytest.raises(interrupt.Interrupted):
+            with interrupt.abortable():
+                _deliver(signal.SIGINT)
+        _deliver(signal.SIGINT)  # outside the wait: recorded again
+    with interrupt.handling():  # a new run starts afresh
+        assert interrupt.received() is None
+        with interrupt.abortable():
+            pass
