@@ -29,20 +29,84 @@ def default_workers() -> int:
     return max(os.cpu_count() or 1, 1)
 
 
+def die_with_driver(driver: int) -> None:
+    """A local worker's initializer: the kernel kills the worker (SIGKILL) as soon as the
+    driver that started it dies, even in the middle of a solve (Linux ``prctl``
+    ``PR_SET_PDEATHSIG``); loky's resource trackers then see EOF and exit. Elsewhere the
+    point's own watcher (``studies.sweep``) stops it within seconds."""
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the watcher remains
+            pass
+    if os.getppid() != driver:  # the driver died before that
+        os._exit(1)
+
+
 class LocalExecutor:
-    """loky's reusable process pool (joblib.externals.loky)."""
+    """loky's reusable process pool (joblib.externals.loky); its workers die with the driver
+    (:func:`die_with_driver`)."""
 
     def __init__(self, workers: int | None = None):
         from joblib.externals.loky import get_reusable_executor
 
         self.workers = workers or default_workers()
-        self._ex = get_reusable_executor(max_workers=self.workers, timeout=60, reuse=False)
+        self._ex = get_reusable_executor(max_workers=self.workers, timeout=60, reuse=False,
+                                         initializer=die_with_driver,
+                                         initargs=(os.getpid(),))
 
     def submit(self, fn, *args):
         return self._ex.submit(fn, *args)
 
     def shutdown(self, cancel: bool = False) -> None:
         self._ex.shutdown(wait=not cancel, kill_workers=cancel)
+
+
+_WATCHED: list[int] = []
+
+
+def watch_driver() -> None:
+    """In a worker process: when the driver that started it dies (SIGKILL, OOM), stop solving:
+    SIGTERM ends the point ``killed`` (its folder says so), and the worker exits soon after.
+    (Where :func:`die_with_driver` took, the kernel has killed the worker first.)"""
+    import threading
+    import time
+
+    if _WATCHED or threading.current_thread() is not threading.main_thread():
+        return
+    driver = os.getppid()
+    _WATCHED.append(driver)
+
+    def watch():
+        import signal
+
+        while os.getppid() == driver:
+            time.sleep(1.0)
+        _WATCHED.append(-1)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(10.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="climbopt-driver-watch").start()
+
+
+def driver_gone() -> bool:
+    """In a worker: whether :func:`watch_driver` saw the driver die."""
+    return bool(_WATCHED) and _WATCHED[-1] == -1
+
+
+def quarantine_pool():
+    """A one-process pool of its own for a point suspected of killing its worker."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=die_with_driver, initargs=(os.getpid(),))
 
 
 class RenewingPool:

@@ -20,7 +20,7 @@ from typing import Any
 from climbopt.errors import SpecError
 from climbopt.runs.files import atomic, write_json
 from climbopt.runs.solution import _jsonable
-from climbopt.studies.executor import RenewingPool, is_worker_death
+from climbopt.studies.executor import RenewingPool, is_worker_death, quarantine_pool
 from climbopt.studies.sweep_plan import SweepPlan, SweepPoint
 
 COLUMNS = ("index", "chain", "warm_from", "status", "success", "cot", "objective", "iterations",
@@ -31,46 +31,20 @@ COLUMNS = ("index", "chain", "warm_from", "status", "success", "cot", "objective
 def solve_point(spec, folder: str, warm_folder: str | None) -> dict[str, Any]:
     """Worker: one point through the run path; returns its summary (plain data)."""
     from climbopt.runs.runner import run
+    from climbopt.studies.executor import driver_gone, watch_driver
 
-    _watch_driver()
+    watch_driver()
     if warm_folder is not None:
         spec = replace(spec, initial_guess=replace(spec.initial_guess, from_run=warm_folder))
     try:
         sol, _ = run(spec, out=Path(folder), track=False, figures=False)
     except KeyboardInterrupt:
-        if _WATCHED and _WATCHED[-1] == -1:  # the driver is gone: its folder says killed
+        if driver_gone():  # its folder says killed
             import os
 
             os._exit(3)
         raise
     return _jsonable(sol.summary)
-
-
-_WATCHED: list[int] = []
-
-
-def _watch_driver() -> None:
-    """In a worker process: when the driver that started it dies (SIGKILL, OOM), stop solving:
-    SIGTERM ends the point ``killed`` (its folder says so), and the worker exits soon after."""
-    import os
-    import threading
-
-    if _WATCHED or threading.current_thread() is not threading.main_thread():
-        return
-    driver = os.getppid()
-    _WATCHED.append(driver)
-
-    def watch():
-        import signal
-
-        while os.getppid() == driver:
-            time.sleep(1.0)
-        _WATCHED.append(-1)
-        os.kill(os.getpid(), signal.SIGTERM)
-        time.sleep(10.0)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="climbopt-driver-watch").start()
 
 
 def default_sweep_out(spec) -> Path:
@@ -217,7 +191,7 @@ def _run_sweep(plan, out, jobs, track, executor, resume, point_fn):
             return
         p = suspects.pop(0)
         if quarantine["pool"] is None:
-            quarantine["pool"] = _quarantine_pool()
+            quarantine["pool"] = quarantine_pool()
         _set_aside(folders[p.index])
         fut = quarantine["pool"].submit(point_fn, p.spec, str(folders[p.index]),
                                         warm_source(p))
@@ -293,13 +267,6 @@ def _run_sweep(plan, out, jobs, track, executor, resume, point_fn):
     if interrupted:
         raise KeyboardInterrupt
     return rows, out
-
-
-def _quarantine_pool():
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    return ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
 
 
 def _set_aside(folder: Path) -> None:

@@ -187,6 +187,14 @@ def _sweep_spec(tmp_path, n=4):
     return p
 
 
+def _pool_processes(session: int) -> list[str]:
+    """Live loky workers and resource trackers in a session (zombies are already dead)."""
+    ps = subprocess.run(["ps", "-o", "stat=,args=", "-s", str(session)], capture_output=True,
+                        text=True).stdout.splitlines()
+    return [line for line in ps if not line.startswith("Z") and
+            ("popen_loky" in line or "resource_tracker" in line)]
+
+
 @pytest.mark.slow
 def test_sigkill_of_a_sweep_driver_then_resume(tmp_path):
     """Killed outright: the parent run ends KILLED (its watcher), the workers stop; --resume
@@ -201,7 +209,12 @@ def test_sigkill_of_a_sweep_driver_then_resume(tmp_path):
         time.sleep(0.05)
     p.send_signal(signal.SIGKILL)
     p.wait(30)
-    time.sleep(1)
+    # the workers die with it, mid-solve, and so do loky's resource trackers (on EOF)
+    deadline, left = time.time() + 3, ["?"]
+    while time.time() < deadline and left:
+        time.sleep(0.25)
+        left = _pool_processes(p.pid)
+    assert not left, left
     st = _mlflow_statuses(tmp_path, wait=30)
     assert "RUNNING" not in st and "KILLED" in st, st
     # no worker goes on solving
