@@ -7,6 +7,8 @@ import pytest
 
 from climbopt.cli import main
 
+pytestmark = pytest.mark.faults  # the fault suite (.ci/run also runs its slow part)
+
 NOMINAL = "runs/nominal.toml"
 
 # (id, spec file text or None for runs/nominal.toml, extra arguments, text the error must name)

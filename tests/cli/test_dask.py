@@ -7,9 +7,6 @@ from __future__ import annotations
 
 import csv
 import os
-import socket
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -21,17 +18,12 @@ pytest.importorskip("distributed")
 from climbopt.cli import main  # noqa: E402
 from climbopt.errors import SpecError  # noqa: E402
 from climbopt.studies.executor import DaskExecutor, is_worker_death  # noqa: E402
+from climbopt.tracking.ui import free_port  # noqa: E402
 
 SPEC = ('[experiment]\nname = "sweep3dask"\n[task]\nstride_time = 0.14\n'
         '[phases]\nsegments = 4\n'
         '[sweep]\n"task.jump_height" = [0.03, 0.04, 0.05]\n')  # all three feasible
 SAME = ("index", "chain", "warm_from", "task.jump_height", "status", "cot", "iterations")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _rows(folder: Path) -> list[dict[str, str]]:
@@ -60,58 +52,6 @@ def local_rows(spec_file, tmp_path_factory):
     return rows
 
 
-@pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
-    """``dask scheduler`` and ``dask worker --nworkers 2 --nthreads 1`` as subprocesses on
-    127.0.0.1, inheriting this environment (CLIMBOPT_PLUGINS, set by conftest.py)."""
-    import distributed
-
-    d = tmp_path_factory.mktemp("cluster")
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    dask = str(Path(sys.executable).with_name("dask"))
-    env = {**os.environ, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}
-    procs = []
-    logs = [open(d / "scheduler.log", "w"), open(d / "worker.log", "w")]
-    try:
-        procs.append(subprocess.Popen(
-            [dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-            env=env, stdout=logs[0], stderr=subprocess.STDOUT, cwd=d))
-        procs.append(subprocess.Popen(
-            [dask, "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard",
-             "--local-directory", str(d)], env=env, stdout=logs[1], stderr=subprocess.STDOUT,
-            cwd=d))
-        deadline = time.monotonic() + 30
-        while True:  # the scheduler takes a moment to listen
-            try:
-                with distributed.Client(address, timeout=5, set_as_default=False) as c:
-                    c.wait_for_workers(2, timeout=max(deadline - time.monotonic(), 1))
-                break
-            except OSError:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.3)
-        yield address
-    finally:
-        try:  # the scheduler tells its workers to close, then exits
-            with distributed.Client(address, timeout=5, set_as_default=False) as c:
-                c.shutdown()
-        except Exception:  # noqa: BLE001 - fall back on signals
-            pass
-        for p in reversed(procs):  # workers first
-            try:
-                p.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                p.terminate()
-                try:
-                    p.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
-        for f in logs:
-            f.close()
-
-
 def test_local_cluster_gives_the_same_cot(spec_file, local_rows, tmp_path):
     out = tmp_path / "lc"
     assert main(["sweep", str(spec_file), "--scheduler", "local", "--jobs", "2", "--no-track",
@@ -120,12 +60,12 @@ def test_local_cluster_gives_the_same_cot(spec_file, local_rows, tmp_path):
 
 
 def test_separate_scheduler_gives_the_same_cot_and_the_driver_logs(spec_file, local_rows,
-                                                                     cluster, tmp_path,
+                                                                     dask_cluster, tmp_path,
                                                                      monkeypatch):
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
     out = tmp_path / "remote"
-    assert main(["sweep", str(spec_file), "--scheduler", cluster, "--jobs", "2",
+    assert main(["sweep", str(spec_file), "--scheduler", dask_cluster, "--jobs", "2",
                  "--out", str(out)]) == 0
     assert _same(_rows(out)) == _same(local_rows)
     from climbopt.tracking.store import client
@@ -142,7 +82,7 @@ def test_bad_address_exits_2_and_writes_nothing(spec_file, tmp_path, monkeypatch
     monkeypatch.setattr("climbopt.studies.executor.CONNECT_TIMEOUT", 2.0)
     out = tmp_path / "out"
     t0 = time.perf_counter()
-    assert main(["sweep", str(spec_file), "--scheduler", f"tcp://127.0.0.1:{_free_port()}",
+    assert main(["sweep", str(spec_file), "--scheduler", f"tcp://127.0.0.1:{free_port()}",
                  "--no-track", "--out", str(out)]) == 2
     assert time.perf_counter() - t0 < 15
     assert "--scheduler" in capsys.readouterr().err
@@ -153,10 +93,10 @@ def _boom():
     raise RuntimeError("boom in the worker")
 
 
-def test_submit_refuses_what_cannot_be_pickled(cluster):
+def test_submit_refuses_what_cannot_be_pickled(dask_cluster):
     from climbopt.studies.sweep import solve_point
 
-    with DaskExecutor(cluster) as ex:
+    with DaskExecutor(dask_cluster) as ex:
         assert ex.workers == 2
         with pytest.raises(SpecError) as ei:  # refused before it reaches Dask, not a hang
             ex.submit(solve_point, threading.Lock(), "/somewhere/point-0007-abcdef12", None)
@@ -166,20 +106,20 @@ def test_submit_refuses_what_cannot_be_pickled(cluster):
         assert isinstance(exc, RuntimeError) and not is_worker_death(exc)
 
 
-def test_version_mismatch_fails_at_connect(cluster, monkeypatch):
+def test_version_mismatch_fails_at_connect(dask_cluster, monkeypatch):
     import climbopt
 
     monkeypatch.setattr(climbopt, "__version__", "0.0.0+other")
     with pytest.raises(SpecError) as ei:
-        DaskExecutor(cluster)
+        DaskExecutor(dask_cluster)
     msg = ei.value.message
     assert ei.value.field == "--scheduler"
     assert "scheduler: climbopt" in msg and msg.count("worker tcp://") == 2
 
 
-def test_dead_worker_counts_as_killed(cluster):
+def test_dead_worker_counts_as_killed(dask_cluster):
     """A worker that dies under its task (the scheduler allows no retries here)."""
-    with DaskExecutor(cluster) as ex:
+    with DaskExecutor(dask_cluster) as ex:
         exc = ex.submit(os._exit, 1).exception(timeout=60)
         ex.client.wait_for_workers(2, timeout=30)  # the nanny has restarted it
     assert is_worker_death(exc), repr(exc)

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.faults  # the fault suite (.ci/run also runs its slow part)
+
 ROOT = Path(__file__).resolve().parents[2]
 NOMINAL = str(ROOT / "runs" / "nominal.toml")
 SMALL = ["--set", "phases.segments=3", "--set", "task.jump_height=0.04",

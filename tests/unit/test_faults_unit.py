@@ -13,6 +13,8 @@ from climbopt.errors import SpecError
 from climbopt.problem.spec import check_experiment_name
 from climbopt.runs import files, interrupt
 
+pytestmark = pytest.mark.faults  # the fault suite (.ci/run also runs its slow part)
+
 
 def test_check_writable(tmp_path):
     assert files.check_writable(tmp_path / "a" / "b") == tmp_path / "a" / "b"
