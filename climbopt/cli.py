@@ -136,6 +136,14 @@ def _certificate_line(s: dict) -> str:
 
 
 def main(argv=None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # Ctrl-C before a command's own handling (its imports, ...)
+        print("climbopt: interrupted", file=sys.stderr)
+        return 3
+
+
+def _main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     try:

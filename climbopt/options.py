@@ -31,6 +31,9 @@ def _describe(tp) -> str:
         return "a list"
     if get_origin(tp) is Literal:
         return " or ".join(repr(a) for a in get_args(tp))
+    if get_origin(tp) is dict:
+        vt = (get_args(tp) or (str, Any))[1]
+        return f"a table of {_WORDS[vt][1]}" if vt in _WORDS else "a table"
     if get_origin(tp) in (Union, types.UnionType):
         return " or ".join(_describe(a) for a in get_args(tp))
     if tp is type(None):
@@ -61,7 +64,9 @@ def check_value(value: Any, tp, field: str, meta: typing.Mapping | None = None) 
             try:
                 return check_value(value, a, field, meta)
             except SpecError as e:
-                errors.append(e.message)
+                errors.append(e)
+        if len(errors) == 1 and errors[0].field != field:  # one kind, one bad element: say it
+            raise errors[0]
         raise SpecError(field, f"must be {_describe(tp)}; got {value!r}")
     if origin in (dict, typing.Mapping) or tp is dict:
         if not isinstance(value, dict):
@@ -85,15 +90,15 @@ def check_value(value: Any, tp, field: str, meta: typing.Mapping | None = None) 
     if tp in (int, float):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SpecError(field, f"must be {'an integer' if tp is int else 'a number'}"
-                            f"{' (' + meta['unit'] + ')' if 'unit' in meta else ''}; "
-                            f"got {value!r}")
+                            f"{' (' + meta['unit'] + ')' if meta.get('unit', '1') != '1' else ''}"
+                            f"; got {value!r}")
         if tp is int and not float(value).is_integer():
             raise SpecError(field, f"must be an integer; got {value!r}")
         if not math.isfinite(value):
             raise SpecError(field, f"must be finite; got {value!r}")
         value = tp(value)
         lo, hi = meta.get("min"), meta.get("max")
-        unit = f" {meta['unit']}" if "unit" in meta else ""
+        unit = f" {meta['unit']}" if meta.get("unit", "1") != "1" else ""  # "1": no unit
         if lo is not None:
             if meta.get("strict", False) and not value > lo:
                 raise SpecError(field, f"must be > {lo:g}{unit}; got {value!r}")

@@ -27,6 +27,9 @@ from climbopt.problem.resolve import validate
 from climbopt.problem.spec import SECTIONS, Spec, apply_overrides
 
 RESERVED = ("mode", "continuation", "chains", "metric")
+#: the summary numbers a sweep can plot (columns of sweep.csv, climbopt.studies.sweep.COLUMNS)
+METRICS = ("cot", "objective", "iterations", "solve_seconds", "build_seconds", "max_violation",
+           "resim_error_m", "flight_fraction", "liftoff_dx", "peak_torque", "peak_power_resim")
 
 
 @dataclass(frozen=True)
@@ -70,8 +73,11 @@ def _range(field_: str, r: dict[str, Any]) -> list[float]:
         raise SpecError(f"sweep.{field_}", f"{n} values; at most 10000")
     vals = [round(start + i * step, 12) for i in range(n)]
     extra = r.get("extra", [])
-    if not isinstance(extra, list):
-        raise SpecError(f"sweep.{field_}.extra", "must be a list of numbers")
+    bad = [v for v in extra if isinstance(v, bool) or not isinstance(v, (int, float))
+           or not math.isfinite(v)] if isinstance(extra, list) else [extra]
+    if bad:
+        raise SpecError(f"sweep.{field_}.extra", f"must be a list of finite numbers; got "
+                        f"{extra!r}")
     return sorted(set(vals) | {float(v) for v in extra})
 
 
@@ -113,8 +119,10 @@ def plan(data: dict[str, Any], overrides=(), workers: int = 1) -> SweepPlan:
     if isinstance(chains, bool) or not isinstance(chains, int) or chains < 1:
         raise SpecError("sweep.chains", f"must be an integer >= 1; got {chains!r}")
     metric = sweep.get("metric", "cot")
-    if not isinstance(metric, str):
-        raise SpecError("sweep.metric", f"must be a summary field name; got {metric!r}")
+    if not isinstance(metric, str) or not (metric in METRICS or
+                                           metric.startswith("work_fraction.")):
+        raise SpecError("sweep.metric", f"must be a number of each point's summary: "
+                        f"{', '.join(METRICS)} or work_fraction.JOINT; got {metric!r}")
     axes = {}
     for k, v in _flat_axes({k: v for k, v in sweep.items() if k not in RESERVED}).items():
         if k.split(".")[0] not in SECTIONS or k.count(".") < 1 or k.startswith("sweep."):

@@ -78,6 +78,11 @@ CASES = [
     ("name-quote", None, ["--set", "experiment.name=\"it's\""], "experiment.name"),
     ("name-not-a-string", None, ["--set", "experiment.name=3"], "experiment.name"),
     ("unknown-flag", None, ["--frobnicate"], "frobnicate"),
+    ("force-min-nan", None, ["--set", "limits.force_min={ tail_x = nan }"],
+     "limits.force_min.tail_x: must be finite"),
+    ("pose-nan", None, ["--set", "morphology.pose=[nan, 0, 0, 0, 0]"], "morphology.pose[0]"),
+    ("degree-zero", None, ["--set", "transcription.degree=0"],
+     "transcription.degree: must be >= 1; got 0"),
 ]
 
 
@@ -108,6 +113,24 @@ def test_bad_run_input_exits_2_and_leaves_nothing(case, tmp_path, store, capsys)
     assert names in err, err
     assert not out.exists()
     assert not store.exists()  # nothing touched the MLflow store
+
+
+SWEEP = '[experiment]\nname = "bad"\n[phases]\nsegments = 3\n[sweep]\n'
+
+
+@pytest.mark.parametrize("text,names", [
+    ('"task.jump_height" = { start = 0.03, stop = 0.05, step = 0.01, extra = ["a"] }\n',
+     "sweep.task.jump_height.extra"),
+    ('metric = "speed"\n"task.jump_height" = [0.03, 0.04]\n', "sweep.metric")],
+    ids=["extra-not-a-number", "unknown-metric"])
+def test_bad_sweep_exits_2_and_leaves_nothing(text, names, tmp_path, store, capsys):
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(SWEEP + text)
+    out = tmp_path / "sweep"
+    assert _call(["sweep", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert names in err and "Traceback" not in err, err
+    assert not out.exists() and not store.exists()
 
 
 def test_output_path_that_is_a_file(tmp_path, store, capsys):

@@ -122,7 +122,7 @@ def test_signal_inside_ipopt_is_killed_not_failed(tmp_path, sig):
                                    delay=1.5)
     s = _killed_run_checks(tmp_path, code, err, "solve")
     assert "during solve" in s["message"]
-    assert stages[-1] == "solve"  # nothing re-simulated or drawn
+    assert [s for s in stages if s != "ending"][-1] == "solve"  # nothing re-simulated, drawn
 
 
 @pytest.mark.parametrize("first,second,delay", [

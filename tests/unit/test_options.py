@@ -142,3 +142,17 @@ def test_as_dict_is_plain_data():
     assert d["items"] == [1, 2] and d["table"] == {"a": 1.0} and d["mode"] == "fast"
     assert set(d) == {f.name for f in dataclasses.fields(Schema)}
     assert as_dict({"x": (Inner(), 2)}) == {"x": [{"k": 1}, 2]}
+
+
+def test_messages_in_words_without_a_dimensionless_unit_and_naming_the_bad_element():
+    assert _err({"count": 0}).message == "must be >= 1; got 0"  # never ">= 1 1"
+    assert _err({"count": "3"}).message == "must be an integer; got '3'"
+    with pytest.raises(SpecError) as e:  # a table or none, with one bad entry: that entry
+        check_value({"tail_x": math.nan}, dict[str, float] | None, "limits.force_min")
+    assert e.value.field == "limits.force_min.tail_x" and "finite" in e.value.message
+    with pytest.raises(SpecError) as e:
+        check_value([1.0, math.nan], tuple[float, ...] | None, "morphology.pose")
+    assert e.value.field == "morphology.pose[1]" and "finite" in e.value.message
+    with pytest.raises(SpecError) as e:  # the wrong kind altogether: what is allowed
+        check_value("x", dict[str, float] | None, "limits.force_min")
+    assert e.value.message == "must be a table of numbers or none; got 'x'"

@@ -96,6 +96,11 @@ def test_range_grid_includes_stop_despite_rounding_and_merges_extra():
     ({"start": 0.0, "stop": 1.0, "step": 1e-5}, "sweep.task.jump_height"),  # 100001 values
     ({"start": 0.04, "stop": 0.06, "step": 0.0}, "sweep.task.jump_height"),
     ({"start": 0.04, "stop": math.inf, "step": 0.01}, "sweep.task.jump_height"),
+    ({"start": 0.04, "stop": 0.06, "step": 0.01, "extra": ["a"]}, "sweep.task.jump_height.extra"),
+    ({"start": 0.04, "stop": 0.06, "step": 0.01, "extra": [math.nan]},
+     "sweep.task.jump_height.extra"),
+    ({"start": 0.04, "stop": 0.06, "step": 0.01, "extra": [True]},
+     "sweep.task.jump_height.extra"),
 ])
 def test_bad_ranges_name_their_field(rng, field):
     with pytest.raises(SpecError) as ei:
@@ -104,7 +109,8 @@ def test_bad_ranges_name_their_field(rng, field):
 
 
 @pytest.mark.parametrize("key,value", [("chains", 0), ("chains", True), ("chains", "2"),
-                                       ("continuation", "yes"), ("metric", 3)])
+                                       ("continuation", "yes"), ("metric", 3),
+                                       ("metric", "speed"), ("metric", "status")])
 def test_bad_reserved_keys(key, value):
     with pytest.raises(SpecError) as ei:
         _plan({"task.jump_height": [0.04, 0.05], key: value})
@@ -155,3 +161,12 @@ def test_overrides_and_metric_reach_the_plan():
     assert _values(p) == [0.05, 0.06] and p.metric == "iterations"
     assert {q.spec.task.stride_time for q in p.points} == {0.15}
     assert p.axes == {"task.jump_height": [0.05, 0.06]} and p.mode == "product"
+
+
+def test_every_metric_is_a_column_of_sweep_csv():
+    from climbopt.studies.sweep import COLUMNS
+    from climbopt.studies.sweep_plan import METRICS
+
+    assert set(METRICS) <= set(COLUMNS)
+    assert _plan({"task.jump_height": [0.04], "metric": "work_fraction.alpha_A"}).metric \
+        == "work_fraction.alpha_A"
