@@ -49,9 +49,11 @@ class StoreError(RuntimeError):
     """The tracking store cannot be used (unwritable, ...): said at once, not after retries."""
 
 
-def check_store(uri: str | None = None) -> None:
+def check_store(uri: str | None = None,
+                hint: str = "set MLFLOW_TRACKING_URI or use --no-track") -> None:
     """Fail fast on a local sqlite store that cannot be created or written (MLflow would retry
-    for about 100 s and end in a traceback). Other stores are not probed."""
+    for about 100 s and end in a traceback); ``hint`` ends the message. Other stores are not
+    probed."""
     uri = uri or tracking_uri()
     if not _is_local_sqlite(uri):
         return
@@ -70,8 +72,7 @@ def check_store(uri: str | None = None) -> None:
     except OSError:
         pass
     if not ok:
-        raise StoreError(f"MLflow store {str(db)!r} cannot be written (set "
-                         "MLFLOW_TRACKING_URI or use --no-track)")
+        raise StoreError(f"MLflow store {str(db)!r} cannot be written ({hint})")
 
 
 def _new_client(uri: str):

@@ -121,6 +121,12 @@ def start_server(store: str | None = None, host: str = DEFAULT_HOST, port: int =
     store = store or tracking_uri()
     check_port(host, port)
     if not store.startswith(("http://", "https://")):
+        from climbopt.tracking.store import StoreError, check_store
+
+        try:  # an unwritable local store is a bad --store (exit 2), said at once
+            check_store(store, hint="choose another with --store")
+        except StoreError as exc:
+            raise SpecError("--store", str(exc)) from None
         migrate(store)
     env = dict(os.environ)
     env["MLFLOW_SERVER_ENABLE_JOB_EXECUTION"] = "false"

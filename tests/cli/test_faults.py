@@ -314,6 +314,22 @@ def test_unwritable_store_fails_fast_then_climbopt_log(tmp_path):
         subprocess.run(["umount", str(ro)])
 
 
+def test_ui_on_an_unwritable_store_is_exit_2_at_once(tmp_path, capsys):
+    from climbopt.cli import main
+    from climbopt.tracking.ui import free_port
+
+    ro = _read_only_dir(tmp_path)
+    try:
+        t0 = time.time()
+        assert main(["ui", "--store", f"sqlite:///{ro / 'mlflow.db'}",
+                     "--port", str(free_port())]) == 2
+        assert time.time() - t0 < 20
+        err = capsys.readouterr().err
+        assert "--store" in err and "cannot be written" in err and "Traceback" not in err, err
+    finally:
+        subprocess.run(["umount", str(ro)])
+
+
 def test_full_disk_is_reported_and_nothing_is_half_written(tmp_path):
     small = tmp_path / "small"
     small.mkdir()
