@@ -7,6 +7,8 @@ import pytest
 
 from climbopt.cli import main
 
+pytestmark = pytest.mark.faults  # the fault suite (.ci/run also runs its slow part)
+
 NOMINAL = "runs/nominal.toml"
 
 # (id, spec file text or None for runs/nominal.toml, extra arguments, text the error must name)
@@ -92,6 +94,11 @@ CASES = [
      "morphology.pose"),
     ("liftoff", None, ['--set', 'phases.liftoff="early"'], "phases.liftoff"),
     ("work-counting", None, ['--set', 'objective.work="net"'], "objective.work"),
+    ("force-min-nan", None, ["--set", "limits.force_min={ tail_x = nan }"],
+     "limits.force_min.tail_x: must be finite"),
+    ("pose-nan", None, ["--set", "morphology.pose=[nan, 0, 0, 0, 0]"], "morphology.pose[0]"),
+    ("degree-zero", None, ["--set", "transcription.degree=0"],
+     "transcription.degree: must be >= 1; got 0"),
 ]
 
 
@@ -122,6 +129,24 @@ def test_bad_run_input_exits_2_and_leaves_nothing(case, tmp_path, store, capsys)
     assert names in err, err
     assert not out.exists()
     assert not store.exists()  # nothing touched the MLflow store
+
+
+SWEEP = '[experiment]\nname = "bad"\n[phases]\nsegments = 3\n[sweep]\n'
+
+
+@pytest.mark.parametrize("text,names", [
+    ('"task.jump_height" = { start = 0.03, stop = 0.05, step = 0.01, extra = ["a"] }\n',
+     "sweep.task.jump_height.extra"),
+    ('metric = "speed"\n"task.jump_height" = [0.03, 0.04]\n', "sweep.metric")],
+    ids=["extra-not-a-number", "unknown-metric"])
+def test_bad_sweep_exits_2_and_leaves_nothing(text, names, tmp_path, store, capsys):
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(SWEEP + text)
+    out = tmp_path / "sweep"
+    assert _call(["sweep", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert names in err and "Traceback" not in err, err
+    assert not out.exists() and not store.exists()
 
 
 def test_output_path_that_is_a_file(tmp_path, store, capsys):

@@ -19,7 +19,9 @@ from pathlib import Path
 
 import pytest
 
-from climbopt.testing.fixtures import PAPER_SETS, cli_sets
+from climbopt.testing.fixtures import PAPER_SETS, PAPER_TOML, cli_sets
+
+pytestmark = pytest.mark.faults  # the fault suite (.ci/run also runs its slow part)
 
 ROOT = Path(__file__).resolve().parents[2]
 NOMINAL = str(ROOT / "runs" / "nominal.toml")
@@ -43,22 +45,24 @@ def _stages(tmp_path) -> list[str]:
         return []
 
 
-def _signal_at(tmp_path, stage: str, sig: int, args=(), delay: float = 0.0, timeout=180):
-    """Run ``climbopt run`` and send ``sig`` as soon as it begins ``stage``; (exit code,
+def _signal_at(tmp_path, stage: str, sig: int, args=(), delay: float = 0.0, timeout=180,
+               then: tuple[str, int, float] | None = None):
+    """Run ``climbopt run`` and send ``sig`` as soon as it begins ``stage`` (and, with
+    ``then = (stage2, sig2, delay2)``, ``sig2`` once it begins ``stage2``); (exit code,
     stderr, stages seen)."""
     out = tmp_path / "run"
     p = subprocess.Popen([*CLI, "run", NOMINAL, *SMALL, *args, "--out", str(out)],
                          env=_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, cwd=tmp_path)
-    t0, sent = time.time(), False
-    while p.poll() is None and time.time() - t0 < timeout:
-        if not sent and stage in _stages(tmp_path):
-            time.sleep(delay)
-            p.send_signal(sig)
-            sent = True
+    plan = [(stage, sig, delay), *([then] if then else [])]
+    t0 = time.time()
+    while p.poll() is None and time.time() - t0 < timeout and plan:
+        if plan[0][0] in _stages(tmp_path):
+            time.sleep(plan[0][2])
+            p.send_signal(plan.pop(0)[1])
         time.sleep(0.005)
     _, err = p.communicate(timeout=60)
-    assert sent, f"stage {stage!r} never began: {_stages(tmp_path)}; {err}"
+    assert not plan, f"stage {plan[0][0]!r} never began: {_stages(tmp_path)}; {err}"
     return p.returncode, err, _stages(tmp_path)
 
 
@@ -120,7 +124,20 @@ def test_signal_inside_ipopt_is_killed_not_failed(tmp_path, sig):
                                    delay=1.5)
     s = _killed_run_checks(tmp_path, code, err, "solve")
     assert "during solve" in s["message"]
-    assert stages[-1] == "solve"  # nothing re-simulated or drawn
+    assert [s for s in stages if s != "ending"][-1] == "solve"  # nothing re-simulated, drawn
+
+
+@pytest.mark.parametrize("first,second,delay", [
+    pytest.param("build", signal.SIGTERM, 0.2, id="build-then-term"),
+    pytest.param("figures", signal.SIGINT, 0.0, marks=pytest.mark.slow, id="figures-then-int")])
+def test_second_signal_while_logging_the_killed_run(tmp_path, first, second, delay):
+    """A second signal while the run records itself killed (its summary, then its MLflow run,
+    whose helper may still be opening the store) still ends it killed: exit 3, no traceback,
+    the MLflow run KILLED (not lost, not RUNNING)."""
+    code, err, stages = _signal_at(tmp_path, first, signal.SIGINT,
+                                   then=("ending", second, delay))
+    _killed_run_checks(tmp_path, code, err, first)
+    assert "ending" in stages
 
 
 def _read_with_timeout(stream, seconds: float) -> bool:
@@ -170,8 +187,16 @@ def _sweep_spec(tmp_path, n=4):
     heights = ", ".join(f"{0.03 + 0.005 * i:.3f}" for i in range(n))
     p.write_text('[experiment]\nname = "faults"\n[task]\nstride_time = 0.14\n'
                  f'[phases]\nsegments = 3\n[sweep]\n"task.jump_height" = [{heights}]\n'
-                 'continuation = false\n')
+                 'continuation = false\n' + PAPER_TOML)
     return p
+
+
+def _pool_processes(session: int) -> list[str]:
+    """Live loky workers and resource trackers in a session (zombies are already dead)."""
+    ps = subprocess.run(["ps", "-o", "stat=,args=", "-s", str(session)], capture_output=True,
+                        text=True).stdout.splitlines()
+    return [line for line in ps if not line.startswith("Z") and
+            ("popen_loky" in line or "resource_tracker" in line)]
 
 
 @pytest.mark.slow
@@ -188,7 +213,12 @@ def test_sigkill_of_a_sweep_driver_then_resume(tmp_path):
         time.sleep(0.05)
     p.send_signal(signal.SIGKILL)
     p.wait(30)
-    time.sleep(1)
+    # the workers die with it, mid-solve, and so do loky's resource trackers (on EOF)
+    deadline, left = time.time() + 3, ["?"]
+    while time.time() < deadline and left:
+        time.sleep(0.25)
+        left = _pool_processes(p.pid)
+    assert not left, left
     st = _mlflow_statuses(tmp_path, wait=30)
     assert "RUNNING" not in st and "KILLED" in st, st
     # no worker goes on solving
@@ -282,6 +312,22 @@ def test_unwritable_store_fails_fast_then_climbopt_log(tmp_path):
         assert r.returncode == 0, r.stderr
         assert _mlflow_statuses(tmp_path) == ["FINISHED"]
         assert _summary(tmp_path / "run")["mlflow_run_id"]
+    finally:
+        subprocess.run(["umount", str(ro)])
+
+
+def test_ui_on_an_unwritable_store_is_exit_2_at_once(tmp_path, capsys):
+    from climbopt.cli import main
+    from climbopt.tracking.ui import free_port
+
+    ro = _read_only_dir(tmp_path)
+    try:
+        t0 = time.time()
+        assert main(["ui", "--store", f"sqlite:///{ro / 'mlflow.db'}",
+                     "--port", str(free_port())]) == 2
+        assert time.time() - t0 < 20
+        err = capsys.readouterr().err
+        assert "--store" in err and "cannot be written" in err and "Traceback" not in err, err
     finally:
         subprocess.run(["umount", str(ro)])
 
