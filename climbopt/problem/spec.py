@@ -284,6 +284,7 @@ def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
     for key in data:
         if key not in SECTIONS:
             raise SpecError(key, f"unknown section; sections: {', '.join(SECTIONS)}")
+    _check_finite(data)  # before the types: NaN is a number of the right type
     data = _apply_mesh(data)
     exp = opt.build(ExperimentSpec, _table(data, "experiment"), "experiment")
     check_experiment_name(exp.name)

@@ -204,7 +204,7 @@ def test_tracked_run_is_named_by_its_overrides(tmp_path, monkeypatch):
     c = client(uri)
     runs = c.search_runs([c.get_experiment_by_name("nominal").experiment_id])
     assert runs[0].info.run_name == ("nominal: segments=3, jump_height=0.04, "
-                                     "stride_time=0.14")
+                                     "stride_time=0.14, mesh=paper, strategy=default")
     assert runs[0].data.tags["climbopt.folder"] == str(tmp_path / "t")
 
 
