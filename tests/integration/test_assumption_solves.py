@@ -11,8 +11,9 @@ import pytest
 from climbopt.problem.resolve import load_spec
 from climbopt.runs.problem import Problem
 from climbopt.runs.runner import run
+from climbopt.testing.fixtures import PAPER_SETS
 
-SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
+SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
 NOMINAL = "runs/nominal.toml"
 
 

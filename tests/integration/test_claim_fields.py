@@ -13,9 +13,10 @@ import pytest
 from climbopt.problem.resolve import load_spec
 from climbopt.runs.runner import run
 from climbopt.studies.claims import evaluate, load_claims
+from climbopt.testing.fixtures import PAPER_SETS
 
 ROOT = Path(__file__).resolve().parents[2]
-SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
+SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
 
 
 @pytest.fixture(scope="module")
