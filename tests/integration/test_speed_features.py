@@ -136,9 +136,10 @@ def test_multistart_picks_best_and_logs_all(tmp_path, monkeypatch):
 def test_multistart_real_solves(tmp_path):
     from climbopt.problem.resolve import load_spec
     from climbopt.studies.multistart import multistart
+    from climbopt.testing.fixtures import PAPER_SETS
 
     spec = load_spec(NOMINAL, ["phases.segments=3", "task.jump_height=0.04",
-                                           "task.stride_time=0.14"])
+                               "task.stride_time=0.14", *PAPER_SETS])
     rows, best = multistart(spec, ["default", "hold"], tmp_path, jobs=2)
     assert len(rows) == 2 and best is not None
     assert all((tmp_path / f"guess-{g}" / "summary.json").exists() for g in ("default", "hold"))
