@@ -175,6 +175,8 @@ class Assembly(LimitRows):
                     self.point_constraints(stage, ph, j, pt, tau, h)
                 q_prev = q
                 q, qd = self.node(iph, ph, k + 1)
+                if ocp.spec.limits.piece_ends:
+                    self.piece_end(stage, ph, q, qd, tau, k + 1 == M and bool(ph.released))
                 if ph.contacts:
                     self.projected_continuity(stage, ph, q, qd, out, q_prev)
                 else:
@@ -254,13 +256,30 @@ class Assembly(LimitRows):
         _, lam = self.contact_state(stage, ph, q, qd, tau, tag, frac, "start_lam", "dynamics")
         self.force_rows(stage, ph, lam, tag)
 
+    def piece_end(self, stage: Stage, ph: PhaseOCP, q, qd, tau, liftoff: bool):
+        """The power and contact-force bounds at the piece's last point (the node that ends it),
+        under its own torque (``limits.piece_ends``): under a constant torque a joint speeds
+        up, so the push's power |tau_i qd_i| and the tail's force peak there (docs/accuracy.md,
+        "Where the bounds break"). A phase's last piece before lift-off has its forces held
+        by the lift-off rows already (:meth:`liftoff`)."""
+        frac = (stage.seg + 1) / ph.segments
+        tag = f"{ph.name}/{stage.seg}/end"
+        self.power_bound(stage, ph, tag, qd, tau, frac)
+        if liftoff or not ph.contacts or not self.bounds_forces(ph):
+            return
+        _, lam = self.contact_state(stage, ph, q, qd, tau, tag, frac, "end_lam", "dynamics",
+                                    qdd_role="end_qdd")
+        self.force_rows(stage, ph, lam, tag)
+
     def contact_state(self, stage: Stage, ph: PhaseOCP, q, qd, tau, tag: str, frac: float,
-                      role: str, kind: str, lb=-np.inf, ub=np.inf):
-        """Variables qdd, lam held by eq. 6 + 9 at one state under torque ``tau``."""
+                      role: str, kind: str, lb=-np.inf, ub=np.inf, qdd_role="qdd"):
+        """Variables qdd, lam held by eq. 6 + 9 at one state under torque ``tau`` (roles
+        ``qdd_role`` and ``role``: a node's end-of-piece pair under the piece's torque is not
+        the next piece's start pair)."""
         ocp, s = self.ocp, stage.index
         m = ocp.model
         nc, n = len(ph.contacts), m.n
-        qdd = self.variable(f"{tag}/qdd", n, "qdd", stage.phase, frac, s)
+        qdd = self.variable(f"{tag}/qdd", n, qdd_role, stage.phase, frac, s)
         lam = self.variable(f"{tag}/lam", nc, role, stage.phase, frac, s, lb, ub)
         r = self.backend.apply(m.sym.liftoff_residual(ph.contacts), q, qd, tau, qdd, lam, self.p)
         self.impose(r, n + nc, tag if kind == "liftoff" else f"{tag}/dynamics", kind, ph.name,

@@ -65,6 +65,9 @@ class LimitsSpec:
     #: also impose the power and contact-force bounds at each torque piece's first point,
     #: under its own torque (where the forces jump with the torque), not only inside it
     piece_starts: bool = True
+    #: also impose them at each torque piece's last point, under its own torque: where the
+    #: push's power and the tail's force peak (a joint speeds up under a constant torque)
+    piece_ends: bool = True
     force_min: dict[str, float] | None = None  # None: the morphology's defaults
     force_max: dict[str, float] | None = None
     #: where the bounded power is measured: at the motor, tau_i qd_i (what the actuator
@@ -343,7 +346,7 @@ def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
 #: "Certified and paper-mesh answers"). The torque pieces stay the spec's (the paper: ten).
 PAPER_MESH: dict[str, dict[str, Any]] = {
     "accuracy": {"certify": False},
-    "limits": {"wall": "contact_points", "piece_starts": False},
+    "limits": {"wall": "contact_points", "piece_starts": False, "piece_ends": False},
 }
 
 

@@ -48,8 +48,9 @@ def why(summary: dict[str, Any], folder: Path | str | None = None) -> list[str]:
         limits = (summary.get("spec") or {}).get("limits") or {}
         if status == "infeasible" and limits.get("wall") == "shapes":
             lines.append("              every declared shape (the body, every joint) is kept out "
-                         "of the wall; --set accuracy.mesh=paper keeps the foot and the tail "
-                         "tip only, as the paper does (docs/accuracy.md, \"The wall\")")
+                         "of the wall; --set limits.wall=contact_points keeps the foot and the "
+                         "tail tip only, as the paper does, still certified (docs/accuracy.md, "
+                         "\"The wall\")")
     if msg:
         first, _, rest = msg.partition("Install")
         lines.append(f"why           {first.strip().rstrip(';').strip()}")

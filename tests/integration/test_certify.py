@@ -69,7 +69,8 @@ def test_piece_starts_hold_the_forces_where_the_torque_changes():
     figures = {}
     for on in ("false", "true"):
         spec = load_spec(NOMINAL, SMALL + ["accuracy.certify=true", "accuracy.max_levels=0",
-                                           f"limits.piece_starts={on}"])
+                                           f"limits.piece_starts={on}",
+                                           "limits.piece_ends=false"])
         problem, sol = certify(spec)
         assert sol.summary["status"] == "optimal"
         figures[on] = sol.summary["accuracy"]["force"]
@@ -77,6 +78,23 @@ def test_piece_starts_hold_the_forces_where_the_torque_changes():
         assert bool(starts) == (on == "true")
         assert all(ch.violation.max() < 1e-6 for ch in starts)
     assert figures["true"] < figures["false"] / 10, figures
+
+
+def test_piece_ends_hold_the_power_where_the_push_peaks():
+    """Under a constant torque a joint speeds up, so the push's power |tau_i qd_i| peaks at
+    each piece's end, past the last interior point; ``limits.piece_ends`` imposes the bound
+    there too, and the re-simulated power then holds it along the motion."""
+    figures = {}
+    for on in ("false", "true"):
+        spec = load_spec(NOMINAL, SMALL + ["accuracy.certify=true", "accuracy.max_levels=0",
+                                           f"limits.piece_ends={on}"])
+        problem, sol = certify(spec)
+        assert sol.summary["status"] == "optimal"
+        figures[on] = sol.summary["accuracy"]["power"]
+        ends = [ch for ch in problem.checked if "/end/power" in ch.constraint.tag]
+        assert bool(ends) == (on == "true")
+        assert all(ch.violation.max() < 1e-6 for ch in ends)
+    assert figures["false"] > spec.accuracy.power > figures["true"], figures
 
 
 def test_the_refinement_history_is_logged_as_steps(tmp_path, monkeypatch):
