@@ -31,6 +31,9 @@ from climbopt.runs.problem import Problem
 from climbopt.runs.solution import Solution
 from climbopt.runs.verify import segment_motion
 
+#: what level 0's summary says that the certified answer keeps: the guesses tried and kept
+KEPT = ("guesses", "guess", "multistart_seconds")
+
 #: the figures a segment is checked on, each against the [accuracy] key of the same name
 FIGURES = ("body", "joint_rate", "power", "force", "wall")
 
@@ -86,6 +89,8 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
     problem = problem or Problem(spec)
     t0 = time.perf_counter()
     sol = problem.solve(options, warm_start=warm_start)
+    # the best-of-guesses record of level 0 (initial_guess.strategy = "best") stays the answer's
+    kept = {k: sol.summary[k] for k in KEPT if k in sol.summary}
     history: list[dict[str, Any]] = []
     certified, missed, checks = False, [], []
     for level in range(acc.max_levels + 1):
@@ -125,7 +130,7 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
                           cap=max(NEARBY_CAP_MIN, history[0]["iterations"] // 2))
         problem = finer_problem
     sol.summary.update(
-        certified=certified, refinement=history,
+        **kept, certified=certified, refinement=history,
         accuracy={"tolerances": asdict(acc), **(worst(checks) if checks else {}),
                   "missed": [{"segment": f"{c.phase}/{c.seg}", "over": over}
                              for c, over in missed]})

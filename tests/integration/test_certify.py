@@ -97,6 +97,17 @@ def test_piece_ends_hold_the_power_where_the_push_peaks():
     assert figures["false"] > spec.accuracy.power > figures["true"], figures
 
 
+def test_a_certified_answer_keeps_its_guesses():
+    """With ``initial_guess.strategy = "best"`` level 0 is the best of the named guesses; the
+    certified answer (the last level's) still says which guesses were tried and which kept."""
+    sets = [s for s in SMALL if not s.startswith("initial_guess")] + LOOSE
+    _, sol = certify(load_spec(NOMINAL, sets))
+    s = sol.summary
+    assert len(s["refinement"]) == 2
+    assert {r["guess"] for r in s["guesses"]} == {"default", "hold", "linear"}
+    assert s["guess"] in {"default", "hold", "linear"} and s["multistart_seconds"] > 0
+
+
 def test_the_refinement_history_is_logged_as_steps(tmp_path, monkeypatch):
     """A certified run's levels are MLflow metric series, one step a level."""
     from climbopt.runs.runner import run
