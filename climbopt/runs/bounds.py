@@ -8,7 +8,7 @@ NLP's own points (:mod:`climbopt.runs.extract`) and along a re-simulated motion
 - :func:`power_load`: what P_max bounds at each sample: per actuator the largest |P_i| (or P_i
   with ``power_bound = "positive"``), or their sum with ``power_limit = "shared"``;
 - :func:`force_excess`: how far contact forces go beyond ``force_min`` / ``force_max`` and the
-  friction cones (N, >= 0).
+  friction cones (N, >= 0); :func:`force_excess_samples` the same at each sample.
 """
 
 from __future__ import annotations
@@ -42,13 +42,19 @@ def power_load(limits, power: np.ndarray) -> np.ndarray:
 def force_excess(ocp, contacts: Sequence[str], lam: np.ndarray) -> float:
     """The largest excess (N, >= 0) of the forces ``lam`` (samples x ``contacts``) beyond their
     bounds and friction cones (|lam_t| <= mu lam_n) in a phase holding ``contacts``."""
+    e = force_excess_samples(ocp, contacts, lam)
+    return float(e.max()) if e.size else 0.0
+
+
+def force_excess_samples(ocp, contacts: Sequence[str], lam: np.ndarray) -> np.ndarray:
+    """:func:`force_excess` at each sample (row) of ``lam`` (N, >= 0)."""
     lam = np.atleast_2d(np.asarray(lam, float))
+    worst = np.zeros(lam.shape[0] if lam.size else 0)
     if lam.size == 0:
-        return 0.0
-    worst = 0.0
+        return worst
     for ic, c in enumerate(contacts):
         lo, hi = ocp.force_min.get(c, -np.inf), ocp.force_max.get(c, np.inf)
-        worst = max(worst, float(np.max(lo - lam[:, ic])), float(np.max(lam[:, ic] - hi)))
+        worst = np.maximum(worst, np.maximum(lo - lam[:, ic], lam[:, ic] - hi))
     for mu, i_n, i_t in ocp.cones(tuple(contacts)):
-        worst = max(worst, float(np.max(np.abs(lam[:, i_t]) - mu * lam[:, i_n])))
-    return max(worst, 0.0)
+        worst = np.maximum(worst, np.abs(lam[:, i_t]) - mu * lam[:, i_n])
+    return np.maximum(worst, 0.0)

@@ -26,7 +26,7 @@ import numpy as np
 
 from climbopt.nlp.guess import interpolate_point
 from climbopt.problem.spec import AccuracySpec, Spec
-from climbopt.runs.bounds import actuator_power, force_excess, power_load
+from climbopt.runs.bounds import actuator_power, force_excess_samples, power_load
 from climbopt.runs.problem import Problem
 from climbopt.runs.solution import Solution
 from climbopt.runs.verify import segment_motion
@@ -40,7 +40,9 @@ FIGURES = ("body", "joint_rate", "power", "force", "wall")
 
 @dataclass(frozen=True)
 class SegmentCheck:
-    """One segment's accuracy figures (SI; ``power`` relative to its bound, > 0 above it)."""
+    """One segment's accuracy figures (SI; ``power`` relative to its bound, > 0 above it), and
+    where in the segment (0 its start, 1 its end) the power and the force came closest to or
+    went furthest beyond their bounds."""
 
     phase: str
     seg: int
@@ -49,6 +51,8 @@ class SegmentCheck:
     power: float
     force: float
     wall: float
+    power_where: float = 0.0
+    force_where: float = 0.0
 
     def misses(self, acc: AccuracySpec) -> list[str]:
         """The figures over their tolerances."""
@@ -65,17 +69,20 @@ def check(problem: Problem, sol: Solution, acc: AccuracySpec) -> list[SegmentChe
         q, qd, u = mo["q"], mo["qd"], mo["tau"]
         load = power_load(lim, actuator_power(model, lim.power_at, qd, u))
         power = float(load.max()) / lim.power_max - 1.0
-        force = 0.0
+        span = max(len(load) - 1, 1)
+        force, force_where = 0.0, 0.0
         if ph.contacts:
             lam = np.array([model.contact_forces(a, b, u, ph.contacts) for a, b in zip(q, qd)])
-            force = force_excess(ocp, ph.contacts, lam)
+            ex = force_excess_samples(ocp, ph.contacts, lam)
+            force, force_where = float(ex.max()), float(np.argmax(ex)) / span
         wall = 0.0
         if ph.clearance:
             fn = model.sym.clearance(ph.clearance)
             x = np.asarray(fn.map(q.shape[0])(q.T, model._p))
             wall = max(0.0, -float(x.min()))
         out.append(SegmentCheck(ph.name, mo["seg"], mo["body"], mo["joint_rate"], power,
-                                max(force, 0.0), wall))
+                                max(force, 0.0), wall, float(np.argmax(load)) / span,
+                                force_where))
     return out
 
 
@@ -133,7 +140,10 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
         **kept, certified=certified, refinement=history,
         accuracy={"tolerances": asdict(acc), **(worst(checks) if checks else {}),
                   "missed": [{"segment": f"{c.phase}/{c.seg}", "over": over}
-                             for c, over in missed]})
+                             for c, over in missed],
+                  "segments": [{"segment": f"{c.phase}/{c.seg}",
+                                **{k: v for k, v in asdict(c).items()
+                                   if k not in ("phase", "seg")}} for c in checks]})
     return problem, sol
 
 

@@ -90,7 +90,12 @@ def test_piece_ends_hold_the_power_where_the_push_peaks():
                                            f"limits.piece_ends={on}"])
         problem, sol = certify(spec)
         assert sol.summary["status"] == "optimal"
-        figures[on] = sol.summary["accuracy"]["power"]
+        acc = sol.summary["accuracy"]
+        figures[on] = acc["power"]
+        if on == "false":  # every push piece over its bound is over at its very end
+            over = [g for g in acc["segments"]
+                    if g["segment"].startswith("push/") and g["power"] > spec.accuracy.power]
+            assert over and all(g["power_where"] == 1.0 for g in over), over
         ends = [ch for ch in problem.checked if "/end/power" in ch.constraint.tag]
         assert bool(ends) == (on == "true")
         assert all(ch.violation.max() < 1e-6 for ch in ends)
