@@ -2,13 +2,15 @@
 each level's CoT, iterations, variables, seconds and worst figures.
 
     .venv/bin/python bench/bench_certify.py                 # the small fixture, 40 mm, nominal
-    .venv/bin/python bench/bench_certify.py --only small    # one of: small, 40mm, nominal
+    .venv/bin/python bench/bench_certify.py --only small    # small, 40mm, nominal, paper-wall
     .venv/bin/python bench/bench_certify.py --set initial_guess.strategy=default
 
-Every point runs with the defaults (certified, every shape out of the wall, bounds at piece
-starts, the best of the named guesses) unless ``--set`` says otherwise; ``nominal`` is
-runs/nominal.toml as it is (40 torque pieces per phase), the others have 3 and 10. Prints a
-markdown table per point; nothing is written or tracked.
+Every point runs with the defaults (certified, every shape out of the wall, bounds at each
+piece's start and end, the best of the named guesses) unless ``--set`` says otherwise;
+``nominal`` is runs/nominal.toml as it is (10 torque pieces per phase; kept out of the wall it
+ends infeasible), ``paper-wall`` the same with the paper's wall (foot and tail tip only), the
+others have 3 and 10 pieces at dy = 40 mm. Prints a markdown table per point; nothing is
+written or tracked.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ POINTS = {
     "small": ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"],
     "40mm": ["phases.segments=10", "task.jump_height=0.04", "task.stride_time=0.14"],
     "nominal": [],
+    "paper-wall": ["limits.wall=contact_points"],
 }
 BASE = ["backend.options.print_level=0"]
 

@@ -12,9 +12,11 @@ from climbopt.cli import main
 
 @pytest.mark.slow
 def test_report_regenerates_figures_and_table(tmp_path, monkeypatch):
+    """Certified runs with the paper's wall (kept out of the wall the nominal climb has no
+    solution, docs/accuracy.md)."""
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
     out = tmp_path / "report"
-    assert main(["report", "--out", str(out)]) == 0
+    assert main(["report", "--out", str(out), "--set", "limits.wall=contact_points"]) == 0
     page = (out / "report.md").read_text()
     assert "Table III" in page and "jump_height" in page
     for f in ("fig5_trajectory.png", "fig5_energy_work.png", "fig7_damping.png",
@@ -23,6 +25,7 @@ def test_report_regenerates_figures_and_table(tmp_path, monkeypatch):
     with open(out / "table3.csv") as fh:
         rows = {r["variation"].split(" (")[0]: r for r in csv.DictReader(fh)}
     assert rows["tail, CoT"]["status"] == "optimal"
+    assert rows["tail, CoT"]["certified"] == "True"
     tail40 = rows["tail, CoT, dy 40 mm, dt 0.14 s"]
     notail40 = rows["no tail, ankle D, dy 40 mm"]
     assert float(notail40["cot"]) > float(tail40["cot"])
