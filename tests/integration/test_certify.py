@@ -53,6 +53,26 @@ def test_the_certificate_agrees_with_an_independent_resimulation(certified):
     assert np.isfinite(ver["resim_error_rate"])
 
 
+@pytest.mark.slow
+def test_the_small_fixture_is_certified_at_the_default_tolerances():
+    """With the bounds at each piece's start and end (the defaults), refinement meets the
+    default tolerances (body 0.1 mm, joint rates 1 rad/s, power 1 %, force 0.1 mN, wall 0.1
+    mm), each level in no more than about level 0's iterations; an independent phase-wise
+    re-simulation agrees."""
+    spec = load_spec(NOMINAL, SMALL)
+    problem, sol = certify(spec)
+    s, acc = sol.summary, spec.accuracy
+    assert s["status"] == "optimal" and s["certified"] is True, s["accuracy"]
+    levels = s["refinement"]
+    assert len(levels) >= 2 and levels[0]["missed"] > 0 and levels[-1]["missed"] == 0
+    assert all(lv["iterations"] <= 2 * levels[0]["iterations"] for lv in levels)
+    ver = resimulate(problem.model, sol, problem.ocp.phases, samples_per_segment=40,
+                     ocp=problem.ocp)
+    assert ver["power_load_resim"] <= (1 + acc.power) * spec.limits.power_max
+    assert ver["force_excess_resim"] <= acc.force
+    assert ver["resim_error_rate"] < 10 * acc.joint_rate
+
+
 def test_levels_stop_at_the_limit_and_say_so():
     spec = load_spec(NOMINAL, SMALL + ["accuracy.certify=true", "accuracy.max_levels=0"])
     _, sol = certify(spec)
