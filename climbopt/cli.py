@@ -112,6 +112,10 @@ def _print_summary(s: dict, folder: Path) -> None:
     print("work shares   " + work_shares(s))
     print(f"flight        {g('flight_fraction', '{:.0%}')} of the stride; lift-off dx "
           f"{s.get('liftoff_dx', float('nan')) * 1e3:.2f} mm")
+    task = (s.get("spec") or {}).get("task") or {}
+    if task.get("stride_time_min") is not None:  # a free stride time: what the optimum chose
+        print(f"stride time   {g('stride_time')} s, chosen in [{task['stride_time_min']:g}, "
+              f"{task['stride_time_max']:g}] s; velocity {g('velocity')} m/s")
     print(f"peak torque   {g('peak_torque')} N m; peak power {g('peak_power')} W (NLP), "
           f"{g('peak_power_resim')} W (re-simulated)")
     print(f"solve         {s.get('iterations')} iterations, {g('solve_seconds', '{:.2f}')} s "

@@ -191,7 +191,9 @@ class Assembly(LimitRows):
                 stage.end = block.nodes[-1]
             if ph.released:
                 self.liftoff(stages[-1], ph, q, qd, block.tau[-1])
-        self.impose(h_total - ocp.dt, 1, "stride_time", "stride_time", "all", ["s"], None)
+        lo, hi = ocp.dt_bounds  # sum_n h(n) M(n) = dt, or within the free stride time's bounds
+        self.impose(h_total - ocp.dt, 1, "stride_time", "stride_time", "all", ["s"], None,
+                    lo - ocp.dt, hi - ocp.dt)
         self.final_rest(q, qd)
         return st
 
@@ -201,7 +203,7 @@ class Assembly(LimitRows):
         the mean step dt / (all segments), at most the whole stride in this phase."""
         ocp = self.ocp
         mean = ocp.dt / sum(q.segments for q in ocp.phases)
-        return 0.01 * mean, ocp.dt / ph.segments, mean
+        return 0.01 * mean, ocp.dt_bounds[1] / ph.segments, mean
 
     def torque(self, stage: Stage, ph: PhaseOCP):
         """The segment's piecewise-constant torque tau, bounded by |tau_i| <= tau_max."""

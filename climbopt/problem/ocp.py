@@ -93,6 +93,14 @@ class OCP:
         return self.spec.task.stride_time / self.f("s")
 
     @property
+    def dt_bounds(self) -> tuple[float, float]:
+        """The stride time's bounds, internal units: (dt, dt) unless it is free."""
+        t = self.spec.task
+        if not t.free_time:
+            return self.dt, self.dt
+        return t.stride_time_min / self.f("s"), t.stride_time_max / self.f("s")
+
+    @property
     def m0(self) -> float:
         return self.model.total_mass
 

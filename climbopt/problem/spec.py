@@ -51,7 +51,30 @@ class MorphologySpec:
 class TaskSpec:
     jump_height: float = opt.num(0.066, "m", "dy, the height gained per stride", min=0.0,
                                  strict=True)
-    stride_time: float = opt.num(0.1375, "s", "dt, the stride duration", min=0.0, strict=True)
+    stride_time: float = opt.num(0.1375, "s", "dt, the stride duration (with stride_time_min "
+                                 "and stride_time_max: its initial guess)", min=0.0, strict=True)
+    #: a free stride time: the optimiser chooses dt within [stride_time_min, stride_time_max]
+    #: (both or neither), hence the climbing velocity dy / dt (docs/design.md)
+    stride_time_min: float | None = field(default=None, metadata={
+        "unit": "s", "doc": "free stride time: its lower bound", "min": 0.0, "strict": True})
+    stride_time_max: float | None = field(default=None, metadata={
+        "unit": "s", "doc": "free stride time: its upper bound", "min": 0.0, "strict": True})
+
+    def __post_init__(self):
+        lo, hi = self.stride_time_min, self.stride_time_max
+        if (lo is None) != (hi is None):
+            missing = "stride_time_max" if hi is None else "stride_time_min"
+            raise SpecError(f"task.{missing}", "a free stride time needs both stride_time_min "
+                            "and stride_time_max (s)")
+        if lo is not None and not lo <= self.stride_time <= hi:
+            raise SpecError("task.stride_time", f"the initial guess of a free stride time must "
+                            f"lie in [stride_time_min, stride_time_max] = [{lo:g}, {hi:g}] s; "
+                            f"got {self.stride_time:g}")
+
+    @property
+    def free_time(self) -> bool:
+        """Whether the optimiser chooses the stride time."""
+        return self.stride_time_min is not None
 
 
 @dataclass(frozen=True)

@@ -129,7 +129,9 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec, build_seconds: f
                                    for i, ph in enumerate(ocp.phases)},
         "power_load_by_phase": {ph.name: float(load[i]) for i, ph in enumerate(ocp.phases)},
         "flight_fraction": sum(d for d, ph in zip(durations, ocp.phases)
-                               if not ph.contacts) / spec.task.stride_time,
+                               if not ph.contacts) / sum(durations),
+        "stride_time": float(sum(durations)),
+        "velocity": dy / float(sum(durations)),
         "liftoff_dx": float(Q[first_end][0] - Q[0][0]),
         "peak_torque": float(np.abs(tau_arr).max()), "peak_power": peak_power,
         "iterations": res.iterations, "build_seconds": build_seconds,

@@ -175,7 +175,7 @@ def lower(flat, st: StageStructure) -> StageNLP:
                     rows += put_g(local(c.expr), c.lb, c.ub, c.rows)
             stride = next(c for c in st.constraints if c.kind == "stride_time")
             stride_row = goff[0]
-            rows += put_g(t - st.ocp.dt, 0.0, 0.0)
+            rows += put_g(t - st.ocp.dt, float(stride.lb[0]), float(stride.ub[0]))
             ng.append(rows)
             break
         s = S[i]
