@@ -27,7 +27,7 @@ SCHEMA_VERSION = 1
 SOLUTION_ONLY = ("cot", "objective", "work", "work_fraction", "work_total", "flight_fraction",
                  "liftoff_dx", "peak_torque", "peak_power", "peak_power_resim",
                  "resim_error_m", "resim_error_rad", "resim_error_rate", "final_pose_error",
-                 "impact_error")
+                 "impact_error", "stride_time", "velocity")
 
 
 def solution_figure(summary: dict[str, Any], key: str) -> Any:
