@@ -8,9 +8,10 @@ Each quoted line is compared with the fresh one word by word (the joints by the 
 names: ``hip A``, not ``alpha_A``) and number by number: every figure must be the same
 as printed (the README rounds as the command does), except times in seconds, which may differ
 by a factor of up to ``--time-factor`` (default 3: machines and load differ), and round-off
-below 1e-12 (the impact error), which only has to stay below it. The ``saved`` line is not
-compared. Exit 0 when the README agrees, 1 with the lines that disagree, 2 when README.md lacks
-a quoted block. Runs in a scratch folder, untracked, so nothing in runs/ changes.
+below 1e-12 (the impact error), which only has to stay below it. The ``saved`` and
+``solver log`` lines (the run's folder) are not compared. Exit 0 when the README agrees, 1
+with the lines that disagree, 2 when README.md lacks a quoted block. Runs in a scratch
+folder, untracked, so nothing in runs/ changes.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?%?")
 TINY = 1e-12
+#: lines that name the run's own folder, which differs per run: not compared
+PATHS = ("saved", "solver")
 #: the README's compare command: the paper's reading of the nominal climb from one guess
 PAPER = ["--set", "accuracy.mesh=paper", "--set", "phases.segments=10",
          "--set", "initial_guess.strategy=default"]
@@ -84,7 +87,7 @@ def diff_lines(quoted: list[str], fresh: list[str], time_factor: float = 3.0) ->
     problems = []
     for q in quoted:
         k = key(q)
-        if k == "saved":
+        if k in PATHS:
             continue
         f = fresh_by.get(k)
         if f is None:

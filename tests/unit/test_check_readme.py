@@ -25,6 +25,14 @@ def test_times_within_a_factor_and_round_off_are_noise():
     assert check.diff_lines(QUOTED, fresh) == []
 
 
+def test_the_paths_of_a_run_are_not_compared():
+    """The ``saved`` and ``solver log`` lines name the run's folder, which differs per run."""
+    quoted = ["solver log    runs/out/nominal/<time>-<spec hash>/ipopt.log",
+              "saved         runs/out/nominal/<time>-<spec hash>"]
+    fresh = ["solver log    /tmp/tmpz0gkh25p/nominal/ipopt.log", "saved         /tmp/x"]
+    assert check.diff_lines(quoted, fresh) == []
+
+
 def test_a_changed_figure_or_slow_time_disagrees():
     fresh = ["status        optimal  (Solve_Succeeded)",
              "solve         47 iterations, 0.36 s (build 0.17 s); 2403 variables",
