@@ -144,7 +144,8 @@ def _levels(s: dict) -> list[str]:
     out = []
     for lv in s.get("refinement", []):
         head = (f"level {lv['level']:<7} {lv.get('n_variables')} variables, "
-                f"{lv.get('refined_segments', 0)} segments refined: {lv.get('status')}")
+                f"{lv.get('refined_segments', 0)} segments refined"
+                f"{' (re-check)' if lv.get('recheck') else ''}: {lv.get('status')}")
         if lv.get("status") == "optimal":
             head += (f", CoT {lv['cot']:.4g}, {lv.get('iterations')} it, "
                      f"{lv.get('seconds', float('nan')):.1f} s")
@@ -160,8 +161,10 @@ def _certificate_line(s: dict) -> str:
     """One line on a certified run: met or not, after how many levels, the worst figures."""
     a, levels = s.get("accuracy", {}), len(s.get("refinement", []))
     if s.get("status") != "optimal" and "body" not in a:
-        return (f"certified     no: level {levels - 1} ended {s.get('status')}, so there is no "
-                "answer to check")
+        again = any(lv.get("recheck") for lv in s.get("refinement", []))
+        return (f"certified     no: level {levels - 1} ended {s.get('status')}"
+                + (" (re-checked at the finer state resolution)" if again else "")
+                + ", so there is no answer to check")
     worst = (f"body {a.get('body', float('nan')):.1e} m, joint rates "
              f"{a.get('joint_rate', float('nan')):.3g} rad/s, power "
              f"{a.get('power', float('nan')):+.1%} of its bound, force "

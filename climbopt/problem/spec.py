@@ -148,6 +148,9 @@ class AccuracySpec:
     max_levels: int = opt.num(4, "1", "refinements of the state resolution at most", min=0,
                               max=8)
     samples: int = opt.num(20, "1", "re-simulation samples per segment", min=2, max=1000)
+    #: an infeasible first level is solved once more with every segment at the next finer
+    #: state resolution (a level of its own), so that "infeasible" is not a coarse-mesh verdict
+    recheck: bool = True
 
 
 @dataclass(frozen=True)

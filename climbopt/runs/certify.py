@@ -99,7 +99,7 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
     # the best-of-guesses record of level 0 (initial_guess.strategy = "best") stays the answer's
     kept = {k: sol.summary[k] for k in KEPT if k in sol.summary}
     history: list[dict[str, Any]] = []
-    certified, missed, checks = False, [], []
+    certified, missed, checks, recheck = False, [], [], False
     for level in range(acc.max_levels + 1):
         s = sol.summary
         entry = {"level": level, "status": s["status"], "cot": s["cot"],
@@ -109,10 +109,20 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
         if tries:  # every iteration of the level, the nearby start's included
             entry.update(iterations=sum(a["iterations"] for a in tries),
                          starts="+".join(a["start"] for a in tries))
+        if recheck:
+            entry["recheck"] = True
         if s["status"] != "optimal":
             history.append(entry)
             checks = []
+            if (level == 0 and acc.recheck and s["status"] == "infeasible"
+                    and acc.max_levels > 0):
+                t0 = time.perf_counter()
+                problem, sol = recheck_finer(spec, problem, sol, options)
+                recheck = problem.refine != {}
+                if recheck:
+                    continue
             break
+        recheck = False
         checks = check(problem, sol, acc)
         missed = [(c, c.misses(acc)) for c in checks if c.misses(acc)]
         entry.update(worst(checks), missed=len(missed))
@@ -145,6 +155,28 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
                                 **{k: v for k, v in asdict(c).items()
                                    if k not in ("phase", "seg")}} for c in checks]})
     return problem, sol
+
+
+def recheck_finer(spec: Spec, problem: Problem, sol: Solution,
+                  options: dict[str, Any]) -> tuple[Problem, Solution]:
+    """An infeasible verdict re-checked (``accuracy.recheck``): the same NLP with every segment
+    at the transcription's next finer state resolution, solved cold from the guess level 0
+    kept (IPOPT's infeasibility is local, and a coarse state resolution can make a feasible
+    task look infeasible). Returns the finer problem and its solution, or the inputs when no
+    segment can be refined."""
+    from dataclasses import replace
+
+    refine = {}
+    for s_ in problem.structure.segments():
+        finer = problem.transcription.refined(s_.resolution)
+        if finer is not None:
+            refine[(s_.phase, s_.seg)] = finer
+    if not refine:
+        return problem, sol
+    guess = sol.summary.get("guess") or spec.initial_guess.strategy
+    one = replace(spec, initial_guess=replace(spec.initial_guess, strategy=guess))
+    finer_problem = Problem(one, refine)
+    return finer_problem, finer_problem.solve(options)
 
 
 #: the fewest iterations a refinement level gets from the nearby start before the fallback

@@ -133,6 +133,20 @@ def test_a_certified_answer_keeps_its_guesses():
     assert s["guess"] in {"default", "hold", "linear"} and s["multistart_seconds"] > 0
 
 
+def test_an_infeasible_verdict_is_rechecked_finer():
+    """An infeasible first level is solved once more with every segment at two intervals, a
+    level of its own (IPOPT's verdict is local and a coarse mesh can make a task look
+    infeasible); ``accuracy.recheck = false`` stops at the first verdict."""
+    far = ["task.jump_height=0.12"]  # above the ballistic limit at dt = 0.14 s
+    _, sol = certify(load_spec(NOMINAL, SMALL + far))
+    levels = sol.summary["refinement"]
+    assert [lv["status"] for lv in levels] == ["infeasible", "infeasible"]
+    assert levels[1]["recheck"] is True and levels[1]["refined_segments"] == 9
+    assert sol.summary["resolution"]["refined"] and sol.summary["certified"] is False
+    _, once = certify(load_spec(NOMINAL, SMALL + far + ["accuracy.recheck=false"]))
+    assert len(once.summary["refinement"]) == 1
+
+
 def test_the_refinement_history_is_logged_as_steps(tmp_path, monkeypatch):
     """A certified run's levels are MLflow metric series, one step a level."""
     from climbopt.runs.runner import run
