@@ -148,6 +148,18 @@ class Residuals:
                                         [self.c[self.rows(constraints)]])
         return self._fn[key]
 
+    def clearance_jacobians(self, constraints: tuple[str, ...],
+                            shapes: tuple[str, ...]) -> ca.Function:
+        """(q, p) -> (d c/dq of the named constraints, d clearance/dq of ``shapes``): which
+        shapes the held contacts fix in x (:func:`climbopt.problem.ocp.clearance`)."""
+        key = ("clearjac", constraints, shapes)
+        if key not in self._fn:
+            c = self.c[self.rows(constraints)]
+            x = self.clearance(shapes)(self.q, self.p)
+            self._fn[key] = ca.Function("clearjac", [self.q, self.p],
+                                        [ca.jacobian(c, self.q), ca.jacobian(x, self.q)])
+        return self._fn[key]
+
     def point_x(self, names: tuple[str, ...]) -> ca.Function:
         """The x coordinates (m) of the named points: wall clearance x >= 0."""
         key = ("px", names)

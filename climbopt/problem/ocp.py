@@ -49,9 +49,7 @@ class OCP:
         self.momentum_units = ["N s" if c == "m" else "N m s" for c in self.coord_units]
         self.q_scale = np.array([u.factor(c) for c in self.coord_units])
         self.qd_scale = np.array([u.factor(c) for c in self.rate_units])
-        pose = self.spec.morphology.pose
-        self.q_start = np.asarray(pose if isinstance(pose, tuple) else m.default_pose(pose),
-                                  float)
+        self.q_start = start_pose(self.spec, m)
         self.q_end = self.q_start.copy()
         self.q_end[1] += self.spec.task.jump_height
         lim = self.spec.limits
@@ -127,8 +125,16 @@ def resolve_contacts(model: Model, groups: tuple[str, ...]) -> tuple[tuple[str, 
     return tuple(cons), names
 
 
+def start_pose(spec: Spec, model: Model) -> np.ndarray:
+    """q at the start (SI): ``morphology.pose`` as coordinates, or the morphology's pose solved
+    with its pose parameters."""
+    pose = spec.morphology.pose
+    return np.asarray(pose if isinstance(pose, tuple) else model.default_pose(pose), float)
+
+
 def build_ocp(spec: Spec, model: Model, phase_defs) -> OCP:
     segs = spec.segments_per_phase(len(phase_defs))
+    q0 = start_pose(spec, model)
     resolved = [resolve_contacts(model, tuple(pd.contacts)) for pd in phase_defs]
     phases = []
     for i, pd in enumerate(phase_defs):
@@ -142,15 +148,38 @@ def build_ocp(spec: Spec, model: Model, phase_defs) -> OCP:
             added=tuple(c for c in cons if c not in prev),
             released=tuple(c for c in cons if c not in nxt),
             free_wall_points=tuple(w for w in model.wall_points if w not in held_points),
-            clearance=clearance(spec, model, held_points),
+            clearance=clearance(spec, model, held_points, cons, q0),
             liftoff=getattr(pd, "liftoff", "zero")))
     return OCP(spec, model, phases)
 
 
-def clearance(spec: Spec, model: Model, held: set[str]) -> tuple[str, ...]:
+def clearance(spec: Spec, model: Model, held: set[str], contacts: tuple[str, ...] = (),
+              q0: np.ndarray | None = None) -> tuple[str, ...]:
     """The shapes a phase keeps at x >= 0: the free contact points, and with
-    ``limits.wall = "shapes"`` every declared shape not held on the wall."""
+    ``limits.wall = "shapes"`` every declared shape not held on the wall and not fixed in x by
+    the phase's ``contacts``. A shape on a held segment (the ankle model's toe, while the foot's
+    angle is held) has x constant through the phase: its x >= 0 would be a row that depends
+    linearly on the contact rows, always active, and IPOPT's multipliers run away on it (dual
+    infeasibility 1e15-1e20). Fixed means: at the start pose ``q0``, d x / dq lies in the row
+    space of the contacts' d c / dq."""
     free = [w for w in model.wall_points if w not in held]
     if spec.limits.wall == "shapes":
-        free += [s for s in model.sym.shapes if s not in held and s not in free]
+        extra = tuple(s for s in model.sym.shapes if s not in held and s not in free)
+        free += [s for s in extra if not (contacts and q0 is not None)
+                 or s not in fixed_shapes(model, contacts, extra, q0)]
     return tuple(free)
+
+
+def fixed_shapes(model: Model, contacts: tuple[str, ...], shapes: tuple[str, ...],
+                 q0: np.ndarray) -> set[str]:
+    """The ``shapes`` whose x the ``contacts`` hold fixed (see :func:`clearance`)."""
+    if not shapes:
+        return set()
+    Jc, Jx = (np.asarray(a) for a in
+              model.sym.clearance_jacobians(tuple(contacts), tuple(shapes))(q0, model._p))
+    P = np.linalg.pinv(Jc) @ Jc  # projector onto the row space of Jc
+    fixed = set()
+    for s, g in zip(shapes, Jx):
+        if np.linalg.norm(g - g @ P) <= 1e-9 * max(np.linalg.norm(g), 1e-300):
+            fixed.add(s)
+    return fixed
