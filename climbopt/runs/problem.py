@@ -94,6 +94,20 @@ class Problem:
         return {"torque_pieces": [ph.segments for ph in self.ocp.phases], "state": default,
                 "refined": refined}
 
+    def refined_as(self, resolution: Mapping[str, Any]) -> Problem:
+        """This spec's NLP with the state resolution a solution's summary reports
+        (``resolution["refined"]``, as :meth:`resolution` writes it): the NLP a certified
+        answer was solved on. ``self`` when nothing was refined."""
+        refined = (resolution or {}).get("refined") or {}
+        if not refined:
+            return self
+        index = {ph.name: i for i, ph in enumerate(self.ocp.phases)}
+        refine = {}
+        for key, res in refined.items():
+            phase, _, seg = key.rpartition("/")
+            refine[(index[phase], int(seg))] = res
+        return Problem(self.spec, refine)
+
     def active_report(self, tol: float = 1e-6) -> dict[str, Any]:
         """Which torque, power, force and wall limits are hit, per phase (from the last solve)."""
         return active_report(self.checked, tol)

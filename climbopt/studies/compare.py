@@ -97,10 +97,11 @@ def _row(t: str, b: str, s: dict[str, Any], folder: Path) -> dict[str, Any]:
 
 
 def _warm(spec: Spec, src) -> dict[str, Any]:
-    """Solve ``spec`` warm-started from solution ``src`` (primal and multipliers)."""
+    """Solve ``spec`` warm-started from solution ``src`` (primal and multipliers), on the NLP
+    ``src`` was solved on: a certified answer's refined segments included."""
     from climbopt.runs.problem import Problem
 
-    problem = Problem(spec)
+    problem = Problem(spec).refined_as(src.summary.get("resolution"))
     a = src.arrays
     ws = {"x": a["nlp_x"], "lam_x": a.get("nlp_lam_x"), "lam_g": a.get("nlp_lam_g")}
     sol = problem.solve({"print_level": 0}, warm_start=ws)

@@ -134,3 +134,17 @@ def test_the_default_guess_is_the_best_of_the_named_ones():
     rows = {r["guess"]: r for r in best["guesses"]}
     assert set(rows) == set(STRATEGIES) and sum(r["best"] for r in rows.values()) == 1
     assert rows[best["guess"]]["cot"] == pytest.approx(best["cot"])
+
+
+def test_the_compare_cross_check_warm_starts_the_refined_nlp(certified):
+    """``climbopt compare`` warm-starts each backend from the other's certified answer: on the
+    NLP that answer was solved on (its refined segments too), not on the spec's coarse one,
+    where the vector does not fit and the solve would start cold (another optimum)."""
+    from climbopt.studies.compare import _warm
+
+    spec, problem, sol = certified
+    assert sol.summary["resolution"]["refined"]  # the answer is on a refined NLP
+    s = _warm(spec, sol)
+    assert s["status"] == "optimal"
+    assert s["n_variables"] == sol.summary["n_variables"]
+    assert s["cot"] == pytest.approx(sol.summary["cot"], rel=1e-6)
