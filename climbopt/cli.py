@@ -69,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--specs", type=Path, default=Path("runs"), help="folder of the specs")
     rp.add_argument("--jobs", type=int, default=None, help="parallel workers for the sweeps")
     rp.add_argument("--no-track", action="store_true", help="do not log to MLflow")
+    rp.add_argument("--set", dest="overrides", action="append", default=[],
+                    metavar="SECTION.KEY=VALUE", help="override a field of every spec "
+                    "(repeatable; e.g. accuracy.mesh=paper, the paper's reading)")
     from climbopt.studies.compare import add_parser as _compare
 
     _compare(sub)
@@ -210,7 +213,8 @@ def _main(argv=None) -> int:
         if args.command == "report":
             from climbopt.studies.report import report
 
-            code, page = report(args.out, args.specs, args.jobs, track=not args.no_track)
+            code, page = report(args.out, args.specs, args.jobs, track=not args.no_track,
+                                overrides=args.overrides)
             print(f"saved         {page}")
             return code
         if args.command == "birds":

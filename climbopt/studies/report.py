@@ -43,8 +43,10 @@ def _specs(specs_dir: Path) -> None:
 
 
 def report(out: Path, specs_dir: Path = Path("runs"), jobs: int | None = None,
-           track: bool = True, sweeps: tuple[str, ...] = SWEEPS) -> tuple[int, Path]:
-    """Run everything, write ``out/report.md`` and the figures; returns (exit code, page)."""
+           track: bool = True, sweeps: tuple[str, ...] = SWEEPS, overrides=()
+           ) -> tuple[int, Path]:
+    """Run everything, write ``out/report.md`` and the figures; returns (exit code, page).
+    ``overrides`` (``section.key=value``) apply to every spec, e.g. ``accuracy.mesh=paper``."""
     from climbopt.runs.runner import check_out, run
     from climbopt.studies.executor import default_workers
     from climbopt.studies.sweep import exit_code, run_sweep
@@ -56,7 +58,7 @@ def report(out: Path, specs_dir: Path = Path("runs"), jobs: int | None = None,
         raise SpecError("--out", f"{str(out)!r} exists and is not a folder")
     if (out / "report.md").exists():
         raise SpecError("--out", f"{str(out)!r} already holds a report; choose another folder")
-    name = ["experiment.name=report"]
+    name = [*overrides, "experiment.name=report"]
     specs = {k: load_spec(specs_dir / f, [*ov, *name]) for k, f, ov, *_ in SINGLES}
     plans = {s: plan(read_toml(specs_dir / f"{s}.toml"), name, workers=jobs or default_workers())
              for s in sweeps}

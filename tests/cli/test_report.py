@@ -1,5 +1,5 @@
-"""The reproduction report end to end (slow: every variation and three sweeps, a few minutes on
-2 cores). Run with ``pytest -m slow``."""
+"""The reproduction report end to end (slow: every variation and three sweeps at the paper's
+reading, a few minutes on 2 cores). Run with ``pytest -m slow``."""
 
 from __future__ import annotations
 
@@ -8,13 +8,14 @@ import csv
 import pytest
 
 from climbopt.cli import main
+from climbopt.testing.fixtures import PAPER_SETS, cli_sets
 
 
 @pytest.mark.slow
 def test_report_regenerates_figures_and_table(tmp_path, monkeypatch):
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
     out = tmp_path / "report"
-    assert main(["report", "--out", str(out)]) == 0
+    assert main(["report", "--out", str(out), *cli_sets(PAPER_SETS)]) == 0
     page = (out / "report.md").read_text()
     assert "Table III" in page and "jump_height" in page
     for f in ("fig5_trajectory.png", "fig5_energy_work.png", "fig7_damping.png",
@@ -30,3 +31,12 @@ def test_report_regenerates_figures_and_table(tmp_path, monkeypatch):
         jh = list(csv.DictReader(fh))
     assert {r["status"] for r in jh} <= {"optimal", "infeasible", "max_iterations"}
     assert any(r["status"] == "optimal" for r in jh)
+
+
+def test_report_set_is_checked_before_anything_runs(tmp_path, capsys):
+    """``climbopt report --set`` overrides every spec of the report (the paper's reading:
+    ``--set accuracy.mesh=paper``); a bad value is bad input naming the field, nothing written."""
+    out = tmp_path / "report"
+    assert main(["report", "--out", str(out), "--no-track", "--set", "accuracy.mesh=bogus"]) == 2
+    assert "accuracy.mesh" in capsys.readouterr().err
+    assert not out.exists()
