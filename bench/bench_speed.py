@@ -4,6 +4,9 @@
         multistart]
         [--repeat 5] [--segments 10,20,40,80] [--jobs N] [--set KEY=VALUE ...]
 
+`--set` overrides every part's spec: `--set accuracy.mesh=paper --set
+initial_guess.strategy=default` times the paper's reading, as README and docs/speed.md quote.
+
 - nominal: `climbopt run runs/nominal.toml` process wall time (tracked into a scratch sqlite
   store, and --no-track), then in-process: build (symbolic model + NLP), solver construction
   (nlpsol: derivative generation; cold and with the in-process derivative cache), solve,
@@ -11,8 +14,8 @@
   (IPOPT's own t_wall_nlp_* over the solve's wall time). Medians with min and max.
 - growth: segments per phase -> variables, iterations, seconds per iteration, KKT
   factorisations (those with the wrong inertia), MUMPS's factor size, solves, ms per
-  factorisation and per solve, ratios. `--set` overrides the spec here (e.g.
-  `--set backend.name=pyomo`, `--set backend.options.perturb_dec_fact=0.8`).
+  factorisation and per solve, ratios (e.g. `--set backend.name=pyomo`,
+  `--set backend.options.perturb_dec_fact=0.8`).
 - sweep: 16 feasible jump heights (40..66 mm, dt = 0.14 s) serial and on all cores, with and
   without continuation; parallel efficiency; points whose CoT differs between continuation and
   cold starts; non-optimal points timed apart; the 1000-point estimate.
@@ -37,8 +40,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEC = str(ROOT / "runs" / "nominal.toml")
+SETS: list[str] = []  # ``--set`` overrides, applied to the spec of every part
 EVAL_KEYS = ("t_wall_nlp_f", "t_wall_nlp_g", "t_wall_nlp_grad_f", "t_wall_nlp_jac_g",
              "t_wall_nlp_hess_l")
+
+
+def cli_sets() -> list[str]:
+    return [a for s in SETS for a in ("--set", s)]
 
 
 def machine() -> str:
@@ -93,7 +101,7 @@ def compile_blocks(spec_path: str = SPEC, overrides=()) -> float:
     os.environ["CLIMBOPT_CODEGEN"] = "wait"
     try:
         t0 = time.perf_counter()
-        _solve(load_spec(spec_path, list(overrides) + ["backend.options.max_iter=1"]))
+        _solve(load_spec(spec_path, [*SETS, *overrides, "backend.options.max_iter=1"]))
         return time.perf_counter() - t0
     finally:
         del os.environ["CLIMBOPT_CODEGEN"]
@@ -115,25 +123,27 @@ def bench_nominal(repeat: int) -> None:
     print("## Nominal (casadi / collocation)\n")
     exe = str(Path(sys.executable).with_name("climbopt"))
     wall = {"tracked": [], "no-track": [], "tracked, empty cache": []}
+    sets = cli_sets()
+    codes = set()
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp}/mlflow.db"}
-        subprocess.run([exe, "run", SPEC, "--out", f"{tmp}/warm"], env=env, cwd=tmp,
+        subprocess.run([exe, "run", SPEC, *sets, "--out", f"{tmp}/warm"], env=env, cwd=tmp,
                        capture_output=True)  # creates the store (and starts compiling)
         compile_blocks()
         for i in range(repeat):
             for mode in ("tracked", "no-track"):
-                cmd = [exe, "run", SPEC, "--out", f"{tmp}/{mode}-{i}"]
+                cmd = [exe, "run", SPEC, *sets, "--out", f"{tmp}/{mode}-{i}"]
                 if mode == "no-track":
                     cmd.append("--no-track")
                 t0 = time.perf_counter()
-                subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, check=False)
+                codes.add(subprocess.run(cmd, env=env, cwd=tmp, capture_output=True).returncode)
                 wall[mode].append(time.perf_counter() - t0)
         for i in range(repeat):  # model derived, blocks on the VM, gcc started in the background
             cache = Path(tmp) / f"empty-{i}"
-            cmd = [exe, "run", SPEC, "--out", f"{tmp}/empty-run-{i}"]
+            cmd = [exe, "run", SPEC, *sets, "--out", f"{tmp}/empty-run-{i}"]
             t0 = time.perf_counter()
-            subprocess.run(cmd, env={**env, "CLIMBOPT_CACHE_DIR": str(cache)}, cwd=tmp,
-                           capture_output=True, check=False)
+            codes.add(subprocess.run(cmd, env={**env, "CLIMBOPT_CACHE_DIR": str(cache)},
+                                     cwd=tmp, capture_output=True).returncode)
             wall["tracked, empty cache"].append(time.perf_counter() - t0)
             deadline = time.time() + 300  # let that compile finish before the next run
             while time.time() < deadline and list(cache.glob("codegen/*.lock")):
@@ -143,12 +153,14 @@ def bench_nominal(repeat: int) -> None:
     print("Process wall time (the cache holds the model and the compiled blocks unless "
           "'empty cache'; an empty cache starts the compiler in the background):\n")
     table(["figure", f"median (min - max), {repeat} runs"], [r[:2] for r in rows])
+    if codes != {0}:  # 3: a run ended infeasible (or failed): its time is not a solve's
+        print(f"Exit codes of the runs: {sorted(codes)} (0: optimal; 3: not optimal).\n")
     variants = [("blocks, compiled (default)", []), ("blocks, virtual machine",
                                                      ["backend.codegen=off"]),
                 ("expanded (CasADi default)", ["backend.derivatives=expanded"])]
     out = []
     for label, over in variants:
-        spec = load_spec(SPEC, over)
+        spec = load_spec(SPEC, [*SETS, *over])
         build, nlpsol, nlpsol_hit, solve, iters, spi, share = [], [], [], [], [], [], []
         for _ in range(repeat):
             pr, r = _solve(spec, fresh_derivatives=True)
@@ -192,17 +204,17 @@ def bench_model_cache(repeat: int) -> None:
 
 
 # ----------------------------------------------------------------------------------------------
-def bench_growth(segments: list[int], sets: list[str] = ()) -> None:
+def bench_growth(segments: list[int]) -> None:
     from climbopt.problem.resolve import load_spec
     from climbopt.runs.problem import Problem
 
-    what = ", ".join(sets) if sets else "casadi / collocation, compiled blocks"
+    what = ", ".join(SETS) if SETS else "casadi / collocation, compiled blocks"
     print(f"## Cost growth with the mesh (nominal, {what})\n")
     rows, prev = [], None
     for n in segments:
-        over = [f"phases.segments={n}", *sets]
+        over = [f"phases.segments={n}", *SETS]
         if load_spec(SPEC, over).backend.name == "casadi":
-            compile_blocks(SPEC, over)  # normally nothing left to compile
+            compile_blocks(SPEC, over[:1])  # normally nothing left to compile
         spec = load_spec(SPEC, over)
         with tempfile.TemporaryDirectory() as tmp:
             log = Path(tmp) / "ipopt.log"
@@ -254,11 +266,11 @@ def _timing(text: str, key: str) -> float:
 
 # ----------------------------------------------------------------------------------------------
 def _sweep(jobs: int, continuation: bool, out: Path, chains: int | None = None):
-    from climbopt.problem.spec import read_toml
+    from climbopt.problem.spec import apply_overrides, read_toml
     from climbopt.studies.sweep import run_sweep
     from climbopt.studies.sweep_plan import plan
 
-    data = read_toml(SPEC)
+    data = apply_overrides(read_toml(SPEC), SETS)
     dys = [round(0.040 + i * (0.066 - 0.040) / 15, 6) for i in range(16)]
     data["task"]["stride_time"] = 0.14
     data["sweep"] = {"task.jump_height": dys, "continuation": continuation}
@@ -330,7 +342,7 @@ def bench_sweep1000(jobs: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp}/mlflow.db"}
         cmd = [exe, "sweep", str(ROOT / "bench" / "sweep_1000.toml"), "--jobs", str(jobs),
-               "--out", f"{tmp}/sweep"]
+               *cli_sets(), "--out", f"{tmp}/sweep"]
         t0 = time.perf_counter()
         p = subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, text=True)
         sec = time.perf_counter() - t0
@@ -352,7 +364,8 @@ def bench_pairs(repeat: int) -> None:
 
     print("```")
     try:
-        bench_pairs.main(["--spec", SPEC, "--small", "--repeat", str(repeat)])
+        bench_pairs.main(["--spec", SPEC, "--small", "--repeat", str(repeat),
+                          *cli_sets()])
     except Exception as exc:  # noqa: BLE001 - e.g. pyomo not set up
         print(f"pairs failed: {type(exc).__name__}: {exc}")
     print("```\n")
@@ -367,7 +380,7 @@ def bench_multistart(jobs: int) -> None:
     guesses = list(STRATEGIES)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        rows, best = multistart(load_spec(SPEC), guesses, Path(tmp), jobs=jobs)
+        rows, best = multistart(load_spec(SPEC, SETS), guesses, Path(tmp), jobs=jobs)
         sec = time.perf_counter() - t0
     table(["guess", "status", "CoT", "iterations", "solve s", "best"],
           [[r["guess"], r["status"], f"{float(r['cot']):.4g}" if r["cot"] != "" else "-",
@@ -383,16 +396,17 @@ def main(argv=None) -> int:
     ap.add_argument("--segments", default="10,20,40,80")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="spec override for --only growth (repeatable)")
+                    help="spec override for every part (repeatable)")
     a = ap.parse_args(argv)
     os.chdir(ROOT)
+    SETS[:] = a.set
     parts = a.only.split(",")
     print(f"# climbopt speed benchmark\n\n{machine()}; load average at start "
           f"{os.getloadavg()[0]:.2f}\n")
     if "nominal" in parts:
         bench_nominal(a.repeat)
     if "growth" in parts:
-        bench_growth([int(s) for s in a.segments.split(",")], a.set)
+        bench_growth([int(s) for s in a.segments.split(",")])
     if "sweep" in parts:
         bench_sweep(a.jobs)
     if "sweep1000" in parts:
