@@ -13,6 +13,8 @@ of --repeat), status, CoT against IPOPT cold and against the point each warm sta
     .venv/bin/python bench/bench_fatrop.py --stage-function [--compile]   # a condensed stage's cost
 
 ``--blasfeo avx2`` runs fatrop on the AVX2 + FMA blasfeo (fatrop_blasfeo; one per process).
+``--set KEY=VALUE`` overrides the spec of every point: ``--set accuracy.mesh=paper`` solves the
+paper's reading, as docs/fatrop.md quotes (without it the NLP keeps every shape out of the wall).
 
 ``--probe`` runs the small standalone findings: a double integrator and a two-phase toy with a
 free time per phase carried as a state (zero dynamics), an accumulated-time state with a terminal
@@ -304,6 +306,8 @@ def main():
                     help="with --stage-function: also compile it with gcc (about 8 minutes)")
     ap.add_argument("--sweep", default="", help="comma-separated jump heights (m)")
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="spec override for every point (repeatable)")
     ap.add_argument("--blasfeo", default="bundled", choices=("bundled", "avx2"),
                     help="the blasfeo under fatrop (avx2: set up by python -m "
                          "climbopt_plugins.backends.fatrop_blasfeo); one per process")
@@ -319,9 +323,10 @@ def main():
         return
     if a.sweep:
         for dy in a.sweep.split(","):
-            point([f"task.jump_height={float(dy)}"], a.repeat, blasfeo=a.blasfeo, jit=a.jit)
+            point([f"task.jump_height={float(dy)}", *a.overrides], a.repeat,
+                  blasfeo=a.blasfeo, jit=a.jit)
         return
-    point(SMALL if a.small else [], a.repeat, blasfeo=a.blasfeo, jit=a.jit)
+    point((SMALL if a.small else []) + a.overrides, a.repeat, blasfeo=a.blasfeo, jit=a.jit)
 
 
 if __name__ == "__main__":
