@@ -1,5 +1,5 @@
-"""The reproduction report end to end (slow: every variation and three sweeps, a few minutes on
-2 cores). Run with ``pytest -m slow``."""
+"""The reproduction report end to end (slow: every variation and three sweeps, certified with
+the paper's wall, tens of minutes on 2 cores). Run with ``pytest -m slow``."""
 
 from __future__ import annotations
 
@@ -33,3 +33,12 @@ def test_report_regenerates_figures_and_table(tmp_path, monkeypatch):
         jh = list(csv.DictReader(fh))
     assert {r["status"] for r in jh} <= {"optimal", "infeasible", "max_iterations"}
     assert any(r["status"] == "optimal" for r in jh)
+
+
+def test_report_set_is_checked_before_anything_runs(tmp_path, capsys):
+    """``climbopt report --set`` overrides every spec of the report (the paper's reading:
+    ``--set accuracy.mesh=paper``); a bad value is bad input naming the field, nothing written."""
+    out = tmp_path / "report"
+    assert main(["report", "--out", str(out), "--no-track", "--set", "accuracy.mesh=bogus"]) == 2
+    assert "accuracy.mesh" in capsys.readouterr().err
+    assert not out.exists()
