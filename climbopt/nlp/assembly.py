@@ -46,6 +46,14 @@ class SegmentOut:
     points: list[InteriorPoint]
 
 
+def covered(points: list[InteriorPoint], frac: float) -> tuple[bool, bool]:
+    """(power, forces): whether a piece's point at ``frac`` (0 its start, 1 its end) still
+    needs its power and force rows, i.e. no interior point of the transcription sits there
+    (with its contact forces, for the forces)."""
+    at = [pt for pt in points if abs(pt.frac - frac) < 1e-12]
+    return not at, not any(pt.lam is not None for pt in at)
+
+
 class SegmentContext:
     """What a transcription's ``segment`` sees: the segment's start node ``q0``, ``qd0``, its
     torque ``tau``, step ``h`` and the parameters ``p`` (backend expressions); ``var`` and
@@ -167,16 +175,22 @@ class Assembly(LimitRows):
                 stage.start = block.nodes[k]
                 tau = self.torque(stage, ph)
                 block.tau.append(tau)
-                if ocp.spec.limits.piece_starts:
-                    self.piece_start(stage, ph, q, qd, tau)
                 ctx = SegmentContext(self, stage, ph, q, qd, tau, h)
                 out = self.transcription.segment(ctx)
+                # a piece's first or last point that is an interior point of the transcription
+                # (explicit RK's first stage, Radau's last) holds its bounds already: a second
+                # copy of an active row would make the constraints linearly dependent
+                ends = [covered(out.points, 0.0), covered(out.points, 1.0)]
+                if ocp.spec.limits.piece_starts:
+                    self.piece_start(stage, ph, q, qd, tau, *ends[0])
                 for j, pt in enumerate(out.points):
                     self.point_constraints(stage, ph, j, pt, tau, h)
                 q_prev = q
                 q, qd = self.node(iph, ph, k + 1)
                 if ocp.spec.limits.piece_ends:
-                    self.piece_end(stage, ph, q, qd, tau, k + 1 == M and bool(ph.released))
+                    power, forces = ends[1]
+                    self.piece_end(stage, ph, q, qd, tau, power,
+                                   forces and not (k + 1 == M and ph.released))
                 if ph.contacts:
                     self.projected_continuity(stage, ph, q, qd, out, q_prev)
                 else:
@@ -245,29 +259,31 @@ class Assembly(LimitRows):
         self.wall(stage, ph, pt.q, tagp)
         stage.quad.append(QuadPoint(s, stage.phase, k, h * pt.weight, pt.q, pt.qd, tau, sp, sm))
 
-    def piece_start(self, stage: Stage, ph: PhaseOCP, q, qd, tau):
+    def piece_start(self, stage: Stage, ph: PhaseOCP, q, qd, tau, power=True, forces=True):
         """The power and contact-force bounds at the piece's first point, under its own torque
         (``limits.piece_starts``): the power bound (:meth:`power_bound`, through slacks when
         shared), and the contact forces of eq. 10 there (variables qdd, lam held by
         M qdd = f_cg + u + J^T lam, J qdd + Jdot qd = 0) within their bounds."""
         frac = stage.seg / ph.segments
         tag = f"{ph.name}/{stage.seg}/start"
-        self.power_bound(stage, ph, tag, qd, tau, frac)
-        if not ph.contacts or not self.bounds_forces(ph):
+        if power:
+            self.power_bound(stage, ph, tag, qd, tau, frac)
+        if not forces or not ph.contacts or not self.bounds_forces(ph):
             return
         _, lam = self.contact_state(stage, ph, q, qd, tau, tag, frac, "start_lam", "dynamics")
         self.force_rows(stage, ph, lam, tag)
 
-    def piece_end(self, stage: Stage, ph: PhaseOCP, q, qd, tau, liftoff: bool):
+    def piece_end(self, stage: Stage, ph: PhaseOCP, q, qd, tau, power=True, forces=True):
         """The power and contact-force bounds at the piece's last point (the node that ends it),
         under its own torque (``limits.piece_ends``): under a constant torque a joint speeds
         up, so the push's power |tau_i qd_i| and the tail's force peak there (docs/accuracy.md,
-        "Where the bounds break"). A phase's last piece before lift-off has its forces held
-        by the lift-off rows already (:meth:`liftoff`)."""
+        "Where the bounds break"). ``forces`` is false for a phase's last piece before
+        lift-off, whose forces the lift-off rows hold already (:meth:`liftoff`)."""
         frac = (stage.seg + 1) / ph.segments
         tag = f"{ph.name}/{stage.seg}/end"
-        self.power_bound(stage, ph, tag, qd, tau, frac)
-        if liftoff or not ph.contacts or not self.bounds_forces(ph):
+        if power:
+            self.power_bound(stage, ph, tag, qd, tau, frac)
+        if not forces or not ph.contacts or not self.bounds_forces(ph):
             return
         _, lam = self.contact_state(stage, ph, q, qd, tau, tag, frac, "end_lam", "dynamics",
                                     qdd_role="end_qdd")

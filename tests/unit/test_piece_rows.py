@@ -1,0 +1,48 @@
+"""The bounds at each torque piece's first and last point (``limits.piece_starts``,
+``piece_ends``), read from the stage structure without a solve: present where the
+transcription has no interior point there, absent where it has one (a second copy of an
+active row makes the constraints linearly dependent)."""
+
+from __future__ import annotations
+
+import pytest
+
+from climbopt.problem.resolve import load_spec
+from climbopt.runs.problem import Problem
+
+SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
+
+
+def _tags(sets, kind):
+    pb = Problem(load_spec("runs/nominal.toml", SMALL + sets))
+    return [c.tag for c in pb.structure.constraints if c.kind == kind]
+
+
+def _shooting(tmp_path, *opts):
+    text = open("runs/nominal.toml").read().replace(
+        'name = "collocation"\ndegree = 3\npoints = "legendre"',
+        'name = "multiple_shooting"\n' + "\n".join(opts))
+    f = tmp_path / "ms.toml"
+    f.write_text(text)
+    return str(f)
+
+
+def test_collocation_bounds_both_ends_of_every_piece():
+    power = _tags([], "power")
+    assert sum("/start/power" in t for t in power) == 9 * 3  # 9 pieces x 3 actuators
+    assert sum("/end/power" in t for t in power) == 9 * 3
+    forces = _tags([], "force")
+    # stance pieces: push 3 and landing 3; the last push piece's end is lift-off's
+    assert sum("/end/force" in t for t in forces) == 5
+    assert sum("/start/force" in t for t in forces) == 6
+
+
+@pytest.mark.parametrize("opts,start,end", [
+    (['integrator = "irk"', "order = 3"], True, False),  # Radau IIA: its last stage is c = 1
+    (['integrator = "erk"', "order = 4", "substeps = 2"], False, False),  # c = 0 and c = 1
+])
+def test_a_transcription_point_at_a_piece_end_holds_it(tmp_path, opts, start, end):
+    pb = Problem(load_spec(_shooting(tmp_path, *opts), SMALL))
+    tags = [c.tag for c in pb.structure.constraints if c.kind == "power"]
+    assert any("/start/power" in t for t in tags) == start
+    assert any("/end/power" in t for t in tags) == end
