@@ -23,7 +23,8 @@ from climbopt.runs.solution import _jsonable, solution_figure
 from climbopt.studies.executor import RenewingPool, is_worker_death, quarantine_pool
 from climbopt.studies.sweep_plan import SweepPlan, SweepPoint
 
-COLUMNS = ("index", "chain", "warm_from", "status", "success", "cot", "objective", "iterations",
+COLUMNS = ("index", "chain", "warm_from", "status", "success", "certified", "cot", "objective",
+           "iterations",
            "solve_seconds", "build_seconds", "max_violation", "resim_error_m",
            "flight_fraction", "liftoff_dx", "peak_torque", "peak_power_resim", "folder")
 

@@ -41,6 +41,7 @@ class Inline:
 def point(spec, folder: str, warm_folder):
     status = STATUS[spec.task.jump_height]
     s = {**SUMMARY, "status": status, "success": status == "optimal"}
+    s["certified"] = status == "optimal"
     if status == "optimal":
         s.update(cot=1.5, objective=1.5, peak_torque=0.07,
                  work_fraction={"alpha_A": 0.9, "alpha_C": 0.1})
@@ -63,6 +64,7 @@ def test_non_optimal_points_have_no_figures(tmp_path):
                           executor=Inline(), point_fn=point)
     ok, failed, infeasible = _csv(out)
     assert ok["cot"] == "1.5" and ok["work_fraction.alpha_A"] == "0.9"
+    assert (ok["certified"], failed["certified"]) == ("True", "False")  # whether it holds
     for r in (failed, infeasible):
         for k in ("cot", "objective", "peak_torque", "flight_fraction", "liftoff_dx",
                   "resim_error_m", "peak_power_resim", "work_fraction.alpha_A"):
