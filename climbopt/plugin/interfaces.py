@@ -159,6 +159,13 @@ class Backend(ABC):
         Default: every transcription."""
         return None
 
+    @classmethod
+    def check_limits(cls, limits: Any, options: Any = None) -> None:
+        """Raise a SpecError (naming the ``limits`` field) if this backend, with ``options``,
+        cannot impose the spec's ``[limits]`` (a ``LimitsSpec``) as declared; spec validation
+        calls it. Default: every limit."""
+        return None
+
     def nearby_start(self) -> dict[str, Any]:
         """Solver options for a solve that starts from a primal point of a nearby problem (the
         same problem at another resolution: ``warm_start = {"x": ...}`` without multipliers);

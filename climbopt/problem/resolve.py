@@ -102,6 +102,7 @@ def resolve(spec: Spec) -> Resolved:
         raise SpecError("backend.name", f"transcription {tcls.name!r} does not run on backend "
                         f"{bcls.name!r}; supported pairs: {pairs}")
     bcls.check_transcription(tcls.name, spec.backend.options)
+    bcls.check_limits(spec.limits, spec.backend.options)
     if spec.initial_guess.from_run is not None:
         check_warm_start(spec.initial_guess.from_run, model, phase_defs)
     strategy = spec.initial_guess.strategy

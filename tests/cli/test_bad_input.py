@@ -62,6 +62,8 @@ CASES = [
                            "backend.options.max_itr=3"], "backend.options.max_itr"),
     ("fatrop-tol-text", None, ["--set", 'backend.solver="fatrop"', "--set",
                                'backend.options.tol="small"'], "backend.options.tol"),
+    # fatrop's stages cannot hold a bound on the node that ends a piece under that piece's torque
+    ("fatrop-piece-ends", None, ["--set", "backend.solver=fatrop"], "limits.piece_ends"),
     # experiment names: a folder under runs/out and an MLflow experiment
     ("name-up", None, ["--set", 'experiment.name="../../../x"'], "experiment.name"),
     ("name-absolute", None, ["--set", 'experiment.name="/tmp/x"'], "experiment.name"),

@@ -204,6 +204,14 @@ class CasadiBackend(Backend):
                             f"{', '.join(map(repr, cls.FATROP_TRANSCRIPTIONS))} only "
                             f"(docs/fatrop.md); got {transcription!r}")
 
+    @classmethod
+    def check_limits(cls, limits, options=None):
+        if options is not None and options.solver == "fatrop" and limits.piece_ends:
+            raise SpecError("limits.piece_ends", "solver 'fatrop' cannot impose it: the bounds "
+                            "at the node that ends a torque piece, under that piece's torque, "
+                            "tie two of fatrop's stages (docs/fatrop.md); set "
+                            "limits.piece_ends = false, or accuracy.mesh = \"paper\"")
+
     def __init__(self, options=None):
         super().__init__(options)
         self._x, self._lbx, self._ubx, self._x0 = [], [], [], []
