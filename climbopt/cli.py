@@ -70,8 +70,10 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--jobs", type=int, default=None, help="parallel workers for the sweeps")
     rp.add_argument("--no-track", action="store_true", help="do not log to MLflow")
     from climbopt.studies.compare import add_parser as _compare
+    from climbopt.studies.reproduce import add_parser as _reproduce
 
     _compare(sub)
+    _reproduce(sub)
     from climbopt.animate import add_parser as _animate
     from climbopt.runs.export import add_parser as _export
 
@@ -188,6 +190,10 @@ def _main(argv=None) -> int:
             from climbopt.studies.compare import main_compare
 
             return main_compare(args)
+        if args.command == "reproduce":
+            from climbopt.studies.reproduce import main_reproduce
+
+            return main_reproduce(args)
         if args.command == "run":
             from climbopt.runs.interrupt import handling
 

@@ -102,7 +102,8 @@ class _Progress:
 
 def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool = True,
               executor=None, resume: bool = False,
-              point_fn=solve_point) -> tuple[list[dict[str, Any]], Path]:
+              point_fn=solve_point, parent_run_id: str | None = None,
+              plot: bool = True) -> tuple[list[dict[str, Any]], Path]:
     """Run every point; returns the rows of sweep.csv and the sweep folder.
 
     ``resume``: points of an earlier sweep in ``out`` that ended with a status are recognised by
@@ -110,7 +111,8 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
     segfault) breaks loky's pool and every point in flight with it: those points are submitted
     once more on a fresh pool, and a point in flight at a second worker death is recorded
     ``killed`` with the reason. ``point_fn(spec, folder, warm_folder) -> summary`` runs a point
-    in the worker (default :func:`solve_point`).
+    in the worker (default :func:`solve_point`). ``parent_run_id``: the sweep's own MLflow run
+    is nested under that run (a study of several sweeps); ``plot``: draw sweep.png.
 
     Ctrl-C and SIGTERM stop the sweep: unfinished points are recorded ``killed``, the parent
     MLflow run ends KILLED. Should the driver die outright, a watcher ends the parent run
@@ -120,10 +122,12 @@ def run_sweep(plan: SweepPlan, out: Path, jobs: int | None = None, track: bool =
     from climbopt.runs import interrupt
 
     with interrupt.handling():
-        return _run_sweep(plan, out, jobs, track, executor, resume, point_fn)
+        return _run_sweep(plan, out, jobs, track, executor, resume, point_fn, parent_run_id,
+                          plot)
 
 
-def _run_sweep(plan, out, jobs, track, executor, resume, point_fn):
+def _run_sweep(plan, out, jobs, track, executor, resume, point_fn, parent_run_id=None,
+               plot=True):
     out = check_sweep_out(out, resume)
     done_before = finished_points(out) if resume else {}
     out.mkdir(parents=True, exist_ok=True)
@@ -145,7 +149,7 @@ def _run_sweep(plan, out, jobs, track, executor, resume, point_fn):
         from climbopt.tracking.store import TrackedRun, flatten
 
         parent = TrackedRun(base.experiment.name, run_name=out.name,
-                            tags={"climbopt.kind": "sweep"})
+                            tags={"climbopt.kind": "sweep"}, parent_run_id=parent_run_id)
         guard = RunGuard(parent.run_id)
         parent.log(params={**flatten(base.to_dict()),
                            **{f"sweep.{k}": v for k, v in plan.axes.items()},
@@ -251,7 +255,7 @@ def _run_sweep(plan, out, jobs, track, executor, resume, point_fn):
             _log_child(parent, p, summaries[p.index], folders[p.index])
     rows = [_row(p, summaries[p.index], folders[p.index], p.index in resumed,
                  deaths.get(p.index, 0)) for p in plan.points]
-    _write(out, plan, rows)
+    _write(out, plan, rows, plot)
     if parent is not None:
         from climbopt.tracking.store import MLFLOW_STATUS
 
@@ -362,7 +366,7 @@ def _counts(rows) -> dict[str, int]:
     return out
 
 
-def _write(out: Path, plan: SweepPlan, rows: list[dict[str, Any]]) -> None:
+def _write(out: Path, plan: SweepPlan, rows: list[dict[str, Any]], plot: bool = True) -> None:
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
@@ -371,6 +375,8 @@ def _write(out: Path, plan: SweepPlan, rows: list[dict[str, Any]]) -> None:
             w = csv.DictWriter(fh, fieldnames=keys)
             w.writeheader()
             w.writerows(rows)
+    if not plot:
+        return
     from climbopt.plots import sweep_plot
 
     with atomic(out / "sweep.png") as tmp:
