@@ -34,9 +34,12 @@ id = "torque-below-max"
 words = "torques not approaching tau_max"
 where = "test"
 paper = 0.177
-measure = {{ run = "nominal", field = "peak_torque", per = {{ run = "nominal", field = "spec.limits.torque_max" }} }}
 compare = "at_most"
 limit = 0.5
+[claim.measure]
+run = "nominal"
+field = "peak_torque"
+per = {{ run = "nominal", field = "spec.limits.torque_max" }}
 [[claim]]
 id = "reach-45mm"
 words = "solutions up to 45 mm"
