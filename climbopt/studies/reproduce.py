@@ -191,8 +191,8 @@ def write_pages(out: Path, study: Study, plans, rows, seconds: float) -> Path:
     scoring.write_table_csv(out / "table.csv", study.claims, verdicts)
     with atomic(out / "sensitivity.csv") as tmp:
         with open(tmp, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=["claim", "assumption", "level", "effect",
-                                               "printed", "measured"])
+            w = csv.DictWriter(fh, fieldnames=["claim", "from", "assumption", "level",
+                                               "effect", "printed", "measured"])
             w.writeheader()
             w.writerows({k: scoring.fmt(v) for k, v in r.items()} for r in sens)
     figs = {n: figures(out / "figures" / slug(n), study, plans[n], rows[n], data[n])
@@ -225,7 +225,7 @@ def write_pages(out: Path, study: Study, plans, rows, seconds: float) -> Path:
         lines += [f"- {v.claim}: {v.why}" for v in miss]
         lines += [""]
     lines += ["Met by no set: " + (", ".join(never) if never else "none") + ".", "",
-              "## Sensitivity (one assumption at a time, from the printed reading)", "",
+              "## Sensitivity (one assumption at a time)", "",
               *scoring.sensitivity_md(sens), "", "## Figures: printed and best-matching", ""]
     lines += side_by_side(out, figs)
     page = out / "study.md"

@@ -50,28 +50,31 @@ def _moved(a: Any, b: Any) -> bool:
 
 def sensitivity(claims: Claims, verdicts: Mapping[str, Mapping[str, Verdict]],
                 sets: Sequence[AssumptionSet]) -> list[dict[str, Any]]:
-    """For each claim and each one-at-a-time set (one change from the printed reading): does
-    the change flip the claim (met <-> missed), move its measured value, or leave it?"""
-    if "printed" not in verdicts:
-        return []
-    base = verdicts["printed"]
+    """For each claim and each one-at-a-time change, from the printed reading or from another
+    set of the study (a combination is its one-change neighbours' change too): does the change
+    flip the claim (met <-> missed), move its measured value, or leave it?"""
     rows = []
-    for s in sets:
-        if len(s.changes) != 1 or s.name not in verdicts:
-            continue
-        (field, level), = s.changes
-        for c in claims.claims:
-            a, b = base[c.id], verdicts[s.name][c.id]
-            if a.met is None or b.met is None:
-                effect = "undecided"
-            elif a.met != b.met:
-                effect = "flips to met" if b.met else "flips to missed"
-            elif _moved(a.measured, b.measured):
-                effect = "moves"
-            else:
-                effect = "no change"
-            rows.append({"claim": c.id, "assumption": field, "level": level, "effect": effect,
-                         "printed": a.measured, "measured": b.measured})
+    run = [s for s in sets if s.name in verdicts]
+    for base in run:
+        for s in run:
+            extra = set(s.changes) - set(base.changes)
+            if len(s.changes) != len(base.changes) + 1 or len(extra) != 1 \
+                    or not set(base.changes) <= set(s.changes):
+                continue
+            (field, level), = extra
+            for c in claims.claims:
+                a, b = verdicts[base.name][c.id], verdicts[s.name][c.id]
+                if a.met is None or b.met is None:
+                    effect = "undecided"
+                elif a.met != b.met:
+                    effect = "flips to met" if b.met else "flips to missed"
+                elif _moved(a.measured, b.measured):
+                    effect = "moves"
+                else:
+                    effect = "no change"
+                rows.append({"claim": c.id, "from": base.name, "assumption": field,
+                             "level": level, "effect": effect, "printed": a.measured,
+                             "measured": b.measured})
     return rows
 
 
@@ -130,10 +133,12 @@ def sensitivity_md(rows: Sequence[Mapping[str, Any]]) -> list[str]:
             f"moves {fmt(r['printed'])} -> {fmt(r['measured'])}"
         if r["effect"].startswith("flips"):
             what += f" ({fmt(r['printed'])} -> {fmt(r['measured'])})"
+        at = "" if r["from"] == "printed" else f" (from `{r['from']}`)"
         by.setdefault(r["claim"], []).append(
-            f"`{r['assumption'].split('.')[-1]}={fmt(r['level'])}` {what}")
+            f"`{r['assumption'].split('.')[-1]}={fmt(r['level'])}`{at} {what}")
     claims = list(dict.fromkeys(r["claim"] for r in rows))
-    lines = ["| claim | what the one-at-a-time changes do (the others: no change) |",
+    lines = ["| claim | what each one-at-a-time change does (from the printed reading unless "
+             "said; the others: no change) |",
              "|---|---|"]
     lines += [f"| {c} | {'; '.join(by.get(c, [])) or 'nothing moves it'} |" for c in claims]
     return lines

@@ -123,6 +123,7 @@ def test_best_set_and_sensitivity_follow_the_table(study):
     for r in _csv(out / "sensitivity.csv"):
         s = {"limits.power_at": "power_at=link", "objective.work": "work=positive"}[
             r["assumption"]]
+        assert r["from"] == "printed"
         a, b = by[(r["claim"], "printed")], by[(r["claim"], s)]
         if a["met"] != b["met"]:
             assert r["effect"] == ("flips to met" if b["met"] == "True" else "flips to missed")

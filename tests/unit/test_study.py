@@ -133,14 +133,21 @@ def test_scoring_table_best_set_and_sensitivity(tmp_path):
     assert v["a=1"]["reach"].measured == 0.045 and v["printed"]["reach"].measured == 0.035
     # a tie on claims met goes to the set with fewer changes
     assert scoring.best_set(v, SETS) == "a=1"
-    sens = {(r["claim"], r["assumption"]): r["effect"]
-            for r in scoring.sensitivity(claims, v, SETS)}
-    assert sens == {("flight", "limits.power_at"): "flips to met",
-                    ("torque", "limits.power_at"): "no change",
-                    ("reach", "limits.power_at"): "flips to met",
-                    ("flight", "objective.work"): "no change",
-                    ("torque", "objective.work"): "flips to missed",
-                    ("reach", "objective.work"): "no change"}
+    sens = {(r["claim"], r["from"], r["assumption"]): r["effect"]
+            for r in scoring.sensitivity(claims, v, SETS) if r["from"] == "printed"}
+    assert sens == {("flight", "printed", "limits.power_at"): "flips to met",
+                    ("torque", "printed", "limits.power_at"): "no change",
+                    ("reach", "printed", "limits.power_at"): "flips to met",
+                    ("flight", "printed", "objective.work"): "no change",
+                    ("torque", "printed", "objective.work"): "flips to missed",
+                    ("reach", "printed", "objective.work"): "no change"}
+    # the combination is a one-change neighbour of each single change
+    pairs = {(r["from"], r["assumption"]) for r in scoring.sensitivity(claims, v, SETS)}
+    assert pairs == {("printed", "limits.power_at"), ("printed", "objective.work"),
+                     ("a=1", "objective.work"), ("b=1", "limits.power_at")}
+    flight = [r for r in scoring.sensitivity(claims, v, SETS)
+              if r["from"] == "a=1" and r["claim"] == "flight"]
+    assert flight[0]["effect"] == "moves" and flight[0]["measured"] == 0.60
     md = scoring.table_md(claims, v)
     assert md[0] == "| claim | paper | `printed` | `a=1` | `b=1` | `a=1 + b=1` |"
     assert md[2] == "| flight | 0.5 | missed 0.45 | met 0.55 | missed 0.45 | met 0.6 |"
