@@ -99,10 +99,11 @@ def check_out(out: Path, resume: bool) -> Path:
 
 def reproduce(study_path, out: Path, jobs: int | None = None, track: bool = True,
               resume: bool = False, executor=None, point_fn=None,
-              only: list[str] | None = None) -> tuple[int, Path]:
+              only: list[str] | None = None, score_only: bool = False) -> tuple[int, Path]:
     """Run the study, write its pages; returns (exit code, study.md). Nothing is written
     before the study file and every point of every set are valid. ``only``: run these sets
-    of the study (and the printed one, every comparison's reference)."""
+    of the study (and the printed one, every comparison's reference). ``score_only``: solve
+    nothing, score what ``out`` holds (a point not finished there is undecided data)."""
     from climbopt.runs.files import write_json
     from climbopt.studies.executor import default_workers
     from climbopt.studies.sweep import exit_code, run_sweep, solve_point
@@ -110,6 +111,13 @@ def reproduce(study_path, out: Path, jobs: int | None = None, track: bool = True
     study = select_sets(load_study(study_path), only)
     workers = executor.workers if executor is not None else jobs or default_workers()
     plans = {s.name: plan_set(study, s, workers) for s in study.sets}
+    if score_only:
+        if not (Path(out) / "study.json").is_file():
+            raise SpecError("--score-only", f"{str(out)!r} holds no study to score")
+        rows = {s.name: _saved_rows(Path(out) / "sets" / slug(s.name), plans[s.name])
+                for s in study.sets}
+        code = max(exit_code(r) for r in rows.values())
+        return code, write_pages(Path(out), study, plans, rows, 0.0)
     out = check_out(out, resume)
     if executor is not None:
         for s, pl in plans.items():
@@ -155,6 +163,17 @@ def reproduce(study_path, out: Path, jobs: int | None = None, track: bool = True
         parent.end("FINISHED")
         guard.close()
     return code, page
+
+
+def _saved_rows(folder: Path, plan: SweepPlan) -> list[dict[str, Any]]:
+    """A set's rows as its sweep.csv holds them, matched to the plan by spec hash; a point
+    not there is ``killed`` (never ran)."""
+    saved = {}
+    if (folder / "sweep.csv").is_file():
+        with open(folder / "sweep.csv") as fh:
+            saved = {r["spec_hash"]: r for r in csv.DictReader(fh)}
+    return [saved.get(p.spec.hash(), {"status": "killed", "folder": str(folder / "absent")})
+            for p in plan.points]
 
 
 def collect(study: Study, plans: dict[str, SweepPlan],
@@ -310,6 +329,8 @@ def add_parser(sub) -> None:
     p.add_argument("--sets", default=None, metavar="NAME;NAME;...",
                    help="run only these sets of the study (';'-separated names as study.md "
                    "lists them; the printed set is always run); --resume adds to them")
+    p.add_argument("--score-only", action="store_true", help="solve nothing: score what the "
+                   "study in --out holds (unfinished points are undecided) and rewrite its pages")
     p.add_argument("--no-track", action="store_true", help="do not log to MLflow")
 
 
@@ -318,8 +339,16 @@ def main_reproduce(args) -> int:
 
     if args.jobs is not None and args.jobs < 1:
         raise SpecError("--jobs", f"must be >= 1; got {args.jobs}")
-    if args.resume and args.out is None:
-        raise SpecError("--resume", "needs --out, the folder of the study to finish")
+    for flag in ("resume", "score_only"):
+        if getattr(args, flag) and args.out is None:
+            raise SpecError(f"--{flag.replace('_', '-')}", "needs --out, the folder of the "
+                            "study")
+    if args.score_only:
+        code, page = reproduce(args.study, args.out, score_only=True,
+                               only=[n.strip() for n in (args.sets or "").split(";")
+                                     if n.strip()] or None)
+        print(f"saved         {page}")
+        return code
     only = [n.strip() for n in args.sets.split(";") if n.strip()] if args.sets else None
     select_sets(load_study(args.study), only)  # bad input: exit 2 before a cluster starts
     out = args.out or Path("runs/out/reproduce") / \

@@ -188,3 +188,20 @@ def test_the_full_study(tmp_path, monkeypatch):
     rows = _csv(tmp_path / "out" / "table.csv")
     assert len(rows) == len(s.sets) * len(s.claims.claims)
     assert "Best-matching set" in (tmp_path / "out" / "study.md").read_text()
+
+
+def test_score_only_solves_nothing_and_scores_the_same(study, capsys):
+    d, _, _, stamps = study
+    out = d / "out"
+    table = (out / "table.csv").read_text()
+    assert main(["reproduce", str(d / "study.toml"), "--out", str(out), "--score-only"]) == 0
+    assert (out / "table.csv").read_text() == table
+    assert {f: f.stat().st_mtime_ns for f in stamps} == stamps
+    # a set without its folder: every claim undecided, nothing solved
+    (d / "study2.toml").write_text((d / "study.toml").read_text().replace(
+        'levels = ["positive"]', 'levels = ["positive"]\n[design]\ncombinations = [{ '
+        '"limits.power_at" = "link", "objective.work" = "positive" }]'))
+    assert main(["reproduce", str(d / "study2.toml"), "--out", str(out), "--score-only"]) == 3
+    rows = [r for r in _csv(out / "table.csv") if r["set"] == "power_at=link + work=positive"]
+    assert len(rows) == 3 and {r["met"] for r in rows} == {""}
+    assert not (out / "sets" / "power_at=link_+_work=positive").exists()
