@@ -6,7 +6,7 @@ pair that names them; another transcription starts from its defaults, another ba
 spec's backend options (``solver``, ``options``). Every pair is validated before anything is
 solved (exit 2 naming the supported pairs).
 
-Cross-check (CONVENTIONS, testing rules): for every transcription solved on two backends, each
+Cross-check (docs/architecture.md, "Tests"): for every transcription solved on two backends, each
 backend is warm-started from the other's solution (primal and multipliers: the backends declare
 the same NLP in the same order) and the CoT must agree to a relative 1e-6; the cold solves are
 reported beside them. Results: ``DIR/compare.csv`` (one row per pair), ``DIR/cross_check.csv``,
