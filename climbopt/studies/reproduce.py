@@ -271,7 +271,9 @@ def figures(folder: Path, study: Study, plan: SweepPlan, rows, data) -> Path:
         pts = [(p, r) for p, r in zip(plan.points, rows) if p.values["source"] == name]
         sp = SweepPlan({src.x: [p.values[src.x] for p, _ in pts]}, "product", True, "cot",
                        [p for p, _ in pts])
-        sweep_rows[name], sweep_plans[name] = [r for _, r in pts], sp
+        # a point not solved yet (a partial set) has a row without its swept value
+        sweep_rows[name] = [{src.x: p.values[src.x], **r} for p, r in pts]
+        sweep_plans[name] = sp
         (folder / "sweeps" / name).mkdir(parents=True, exist_ok=True)
         sweep_plot(sp, sweep_rows[name], folder / "sweeps" / name / "sweep.png")
     folder.mkdir(parents=True, exist_ok=True)
