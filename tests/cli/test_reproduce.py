@@ -205,3 +205,26 @@ def test_score_only_solves_nothing_and_scores_the_same(study, capsys):
     rows = [r for r in _csv(out / "table.csv") if r["set"] == "power_at=link + work=positive"]
     assert len(rows) == 3 and {r["met"] for r in rows} == {""}
     assert not (out / "sets" / "power_at=link_+_work=positive").exists()
+
+
+def test_score_only_draws_a_partial_set(study, tmp_path):
+    """A set whose sweep point is not solved yet (an interrupted study) is scored and drawn:
+    the point's row has no swept value of its own (it raised KeyError in the sweep plot)."""
+    import shutil
+
+    d = study[0]
+    out = tmp_path / "out"
+    shutil.copytree(d / "out", out)
+    table = out / "sets" / "work=positive" / "sweep.csv"
+    rows = _csv(table)
+    keep = [r for r in rows if r["source"] != "jump_height"]  # the sweep point never ran
+    assert len(keep) == len(rows) - 1
+    with open(table, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(keep)
+    code = main(["reproduce", str(d / "study.toml"), "--out", str(out), "--score-only"])
+    assert code in (0, 3)
+    rows = {r["claim"]: r for r in _csv(out / "table.csv") if r["set"] == "work=positive"}
+    assert rows["reach-45mm"]["met"] == ""  # undecided: its point is missing
+    assert (out / "study.md").is_file()
