@@ -215,7 +215,7 @@ def test_score_only_draws_a_partial_set(study, tmp_path):
     d = study[0]
     out = tmp_path / "out"
     shutil.copytree(d / "out", out)
-    table = out / "sets" / "work=positive" / "sweep.csv"
+    table = out / "sets" / "printed" / "sweep.csv"  # figures: the printed and the best set
     rows = _csv(table)
     keep = [r for r in rows if r["source"] != "jump_height"]  # the sweep point never ran
     assert len(keep) == len(rows) - 1
@@ -225,6 +225,6 @@ def test_score_only_draws_a_partial_set(study, tmp_path):
         w.writerows(keep)
     code = main(["reproduce", str(d / "study.toml"), "--out", str(out), "--score-only"])
     assert code in (0, 3)
-    rows = {r["claim"]: r for r in _csv(out / "table.csv") if r["set"] == "work=positive"}
+    rows = {r["claim"]: r for r in _csv(out / "table.csv") if r["set"] == "printed"}
     assert rows["reach-45mm"]["met"] == ""  # undecided: its point is missing
     assert (out / "study.md").is_file()
