@@ -111,11 +111,15 @@ class Verdict:
 def load_claims(path) -> Claims:
     """Read and validate a claims file (every error names the claim and field)."""
     p = Path(path)
+    return parse_claims(read_file(p, "claims"), p.parent)
+
+
+def read_file(p: Path, field: str) -> dict[str, Any]:
+    """A TOML file's tables; unreadable or malformed: a SpecError naming ``field``."""
     try:
-        data = tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text())
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise SpecError("claims", f"cannot read {str(p)!r}: {exc}") from None
-    return parse_claims(data, p.parent)
+        raise SpecError(field, f"cannot read {str(p)!r}: {exc}") from None
 
 
 def parse_claims(data: Mapping[str, Any], base: Path | None = None) -> Claims:

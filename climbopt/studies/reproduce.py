@@ -86,15 +86,9 @@ def select_sets(study: Study, only: list[str] | None) -> Study:
 
 
 def check_out(out: Path, resume: bool) -> Path:
-    from climbopt.runs.files import check_writable
+    from climbopt.studies.sweep import check_sweep_out
 
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise SpecError("--out", f"{str(out)!r} exists and is not a folder")
-    if not resume and (out / "study.json").exists():
-        raise SpecError("--out", f"{str(out)!r} already holds a study; choose another folder, "
-                        "or pass --resume to finish it")
-    return check_writable(out)
+    return check_sweep_out(out, resume, marker="study.json", what="study")
 
 
 def reproduce(study_path, out: Path, jobs: int | None = None, track: bool = True,

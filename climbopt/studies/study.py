@@ -29,14 +29,13 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from climbopt.errors import SpecError
 from climbopt.problem.spec import SECTIONS
-from climbopt.studies.claims import Claims, load_claims
+from climbopt.studies.claims import Claims, load_claims, read_file
 
 JOINTS = ("alpha_A", "alpha_B", "alpha_C", "alpha_D")
 
@@ -147,10 +146,7 @@ def label(field: str, value: Any) -> str:
 
 def load_study(path) -> Study:
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise SpecError("study", f"cannot read {str(p)!r}: {exc}") from None
+    data = read_file(p, "study")
     allowed = ("version", "claims", "select", "experiment", "set", "sweeps", "assumptions",
                "design")
     for key in data:

@@ -53,14 +53,17 @@ def default_sweep_out(spec) -> Path:
     return Path("runs") / "out" / spec.experiment.name / f"sweep-{stamp}"
 
 
-def check_sweep_out(out: Path, resume: bool = False) -> Path:
+def check_sweep_out(out: Path, resume: bool = False, marker: str = "sweep.json",
+                    what: str = "sweep") -> Path:
+    """``--out`` of a resumable study (a sweep; ``climbopt reproduce`` with its own
+    ``marker`` file): a writable folder that holds no earlier one unless ``resume``."""
     from climbopt.runs.files import check_writable
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise SpecError("--out", f"{str(out)!r} exists and is not a folder")
-    if not resume and (out / "sweep.json").exists():
-        raise SpecError("--out", f"{str(out)!r} already holds a sweep; choose another folder, "
+    if not resume and (out / marker).exists():
+        raise SpecError("--out", f"{str(out)!r} already holds a {what}; choose another folder, "
                         "or pass --resume to finish it")
     return check_writable(out)
 
