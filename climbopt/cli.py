@@ -40,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None, help="run folder (default runs/out/...)")
     r.add_argument("--no-track", action="store_true", help="do not log to MLflow")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--no-sensitivity", action="store_true",
+                   help="skip the optimum's sensitivities to every parameter and limit")
     r.add_argument("--multistart", default=None, metavar="GUESS,GUESS,...",
                    help="solve from each named initial guess in parallel first, then finish "
                    "the run warm-started from the best optimum (all guesses logged)")
@@ -94,88 +96,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     _ui(sub)
     return ap
-
-
-def _print_summary(s: dict, folder: Path) -> None:
-    def g(k, fmt="{:.4g}"):
-        v = s.get(k)
-        return fmt.format(v) if isinstance(v, (int, float)) else str(v)
-
-    from climbopt.runs.explain import why
-
-    print(f"status        {s.get('status')}  ({s.get('return_status', '')})")
-    if s.get("status") != "optimal":
-        for line in why(s, folder):
-            print(line)
-        print("              not a solution: the figures below are the solver's last iterate")
-    print(f"CoT           {g('cot')}   (objective {g('objective')})")
-    from climbopt.labels import work_shares
-
-    print("work shares   " + work_shares(s))
-    print(f"flight        {g('flight_fraction', '{:.0%}')} of the stride; lift-off dx "
-          f"{s.get('liftoff_dx', float('nan')) * 1e3:.2f} mm")
-    task = (s.get("spec") or {}).get("task") or {}
-    if task.get("stride_time_min") is not None:  # a free stride time: what the optimum chose
-        print(f"stride time   {g('stride_time')} s, chosen in [{task['stride_time_min']:g}, "
-              f"{task['stride_time_max']:g}] s; velocity {g('velocity')} m/s")
-    print(f"peak torque   {g('peak_torque')} N m; peak power {g('peak_power')} W (NLP), "
-          f"{g('peak_power_resim')} W (re-simulated)")
-    print(f"solve         {s.get('iterations')} iterations, {g('solve_seconds', '{:.2f}')} s "
-          f"(build {g('build_seconds', '{:.2f}')} s); {s.get('n_variables')} variables, "
-          f"{s.get('n_constraints')} constraints; max violation {g('max_violation', '{:.1e}')}")
-    print(f"re-simulation body {g('resim_error_m', '{:.2e}')} m, angle "
-          f"{g('resim_error_rad', '{:.2e}')} rad, joint rates {g('resim_error_rate', '{:.3g}')}"
-          f" rad/s; impact {g('impact_error', '{:.1e}')}")
-    if "penetration_m" in s:
-        print(f"wall          deepest {s['penetration_m'] * 1e3:.2f} mm into it"
-              + (f" ({s['penetration_shape']})" if s.get("penetration_m") else ""))
-    if s.get("guesses"):
-        print("guesses       " + ", ".join(
-            f"{r['guess']} " + (f"{r['cot']:.4g}" if r["status"] == "optimal" else r["status"])
-            + f" ({r['iterations']} it)" for r in s["guesses"]) + f": {s.get('guess')} kept"
-              + f" ({s.get('multistart_seconds', 0.0):.1f} s in all)")
-    if "certified" in s:
-        for line in _levels(s):
-            print(line)
-        print(_certificate_line(s))
-    print(f"saved         {folder}")
-
-
-def _levels(s: dict) -> list[str]:
-    """One line per refinement level of a certified run (docs/accuracy.md)."""
-    out = []
-    for lv in s.get("refinement", []):
-        head = (f"level {lv['level']:<7} {lv.get('n_variables')} variables, "
-                f"{lv.get('refined_segments', 0)} segments refined"
-                f"{' (re-check)' if lv.get('recheck') else ''}: {lv.get('status')}")
-        if lv.get("status") == "optimal":
-            head += (f", CoT {lv['cot']:.4g}, {lv.get('iterations')} it, "
-                     f"{lv.get('seconds', float('nan')):.1f} s")
-        if "joint_rate" in lv:
-            head += (f"; joint rates {lv['joint_rate']:.3g} rad/s, power "
-                     f"{lv['power']:+.1%}, force {lv['force']:.1e} N, wall "
-                     f"{lv['wall']:.1e} m; {lv.get('missed', 0)} segments over")
-        out.append(head)
-    return out
-
-
-def _certificate_line(s: dict) -> str:
-    """One line on a certified run: met or not, after how many levels, the worst figures."""
-    a, levels = s.get("accuracy", {}), len(s.get("refinement", []))
-    if s.get("status") != "optimal" and "body" not in a:
-        again = any(lv.get("recheck") for lv in s.get("refinement", []))
-        return (f"certified     no: level {levels - 1} ended {s.get('status')}"
-                + (" (re-checked at the finer state resolution)" if again else "")
-                + ", so there is no answer to check")
-    worst = (f"body {a.get('body', float('nan')):.1e} m, joint rates "
-             f"{a.get('joint_rate', float('nan')):.3g} rad/s, power "
-             f"{a.get('power', float('nan')):+.1%} of its bound, force "
-             f"{a.get('force', float('nan')):.1e} N, wall {a.get('wall', float('nan')):.1e} m")
-    if s["certified"]:
-        return f"certified     yes, after {levels - 1} refinement(s): {worst}"
-    missed = ", ".join(f"{m['segment']} ({'/'.join(m['over'])})" for m in a.get("missed", []))
-    return (f"certified     NO after {levels - 1} refinement(s): {worst}; over the tolerances: "
-            f"{missed or 'the solve did not end optimal'}")
 
 
 def main(argv=None) -> int:
@@ -343,11 +263,12 @@ def _run(args) -> int:
 
             sol, folder = run_multistart(spec, args.multistart, args.out,
                                          track=not args.no_track, figures=not args.no_figures,
-                                         progress=live, run_name=name, **loud)
+                                         progress=live, run_name=name,
+                                         sensitivity=not args.no_sensitivity, **loud)
         else:
             sol, folder = run(spec, out=args.out, track=not args.no_track,
                               figures=not args.no_figures, progress=live, run_name=name,
-                              **loud)
+                              sensitivity=not args.no_sensitivity, **loud)
     except KeyboardInterrupt as exc:
         print(f"climbopt: {exc or 'interrupted'}; the run is recorded as killed",
               file=sys.stderr)
@@ -364,7 +285,9 @@ def _run(args) -> int:
                   "from the best)")
             for line in table(json.loads(ms.read_text())["rows"], folder / "multistart"):
                 print("  " + line)
-    _print_summary(sol.summary, folder)
+    from climbopt.console import print_summary
+
+    print_summary(sol.summary, folder)
     for err in sol.summary.get("write_errors", []):
         print(f"climbopt: error: not written: {err}", file=sys.stderr)
     code = exit_code(sol.summary.get("status", "failed"))

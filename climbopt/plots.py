@@ -277,3 +277,22 @@ def sweep_plot(plan, rows, path: Path) -> Path:
 
 def _scaled(v, f: float):
     return f"{v * f:g}" if isinstance(v, (int, float)) else str(v)
+
+
+def sensitivity(summary: dict, path: Path) -> Path:
+    """The optimum's elasticities p / J dJ*/dp (climbopt.runs.sensitivity), largest first: the
+    percentage change of the objective per percent change of each parameter and limit."""
+    el = {k: v for k, v in (summary.get("elasticity") or {}).items() if np.isfinite(v)}
+    keys = sorted(el, key=lambda k: abs(el[k]))
+    fig, ax = plt.subplots(figsize=(6.0, 0.25 * len(keys) + 1.2))
+    vals = [el[k] for k in keys]
+    ax.barh(range(len(keys)), vals, color=["tab:red" if v > 0 else "tab:blue" for v in vals])
+    ax.set_yticks(range(len(keys)), keys, fontsize=8)
+    ax.axvline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("elasticity (p / J) dJ/dp: % change of the objective per % of p")
+    J = summary.get("objective", np.nan)
+    ax.set_title(f"sensitivity of the optimum (objective {J:.4g})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path

@@ -68,6 +68,8 @@ class Objective(ABC):
     name: ClassVar[str]
     Options: ClassVar[type] = NoOptions
     separable: ClassVar[bool] = True
+    #: the objective is the CoT itself (its sensitivities are then the CoT's)
+    is_cot: ClassVar[bool] = False
 
     def __init__(self, options: Any = None):
         self.options = options if options is not None else self.Options()
@@ -192,6 +194,15 @@ class Backend(ABC):
     def solve(self, options: Mapping[str, Any], warm_start: Mapping[str, Any] | None = None
               ) -> BackendResult:
         """Solve; ``warm_start`` may hold ``x``, ``lam_x``, ``lam_g`` in declaration order."""
+
+    def lagrangian(self, x: np.ndarray, lam_x: np.ndarray, lam_g: np.ndarray) -> float:
+        """f(x) + lam_g^T (g(x) - b_g) + lam_x^T (x - b_x) of the NLP as declared, at a point
+        in declaration order (x, lam_x, lam_g as ``solve`` returns them, lam > 0 on an upper
+        bound); b is the bound each multiplier's sign makes active (ignored where it is
+        infinite). The envelope function of :mod:`climbopt.runs.sensitivity`: its derivative in
+        a parameter, at a fixed optimum, is the optimum's. Raise ValueError for vectors of
+        another size; the default raises NotImplementedError (no sensitivities)."""
+        raise NotImplementedError(f"backend {self.name!r} does not evaluate its Lagrangian")
 
     @abstractmethod
     def set_initial(self, var: Any, value: Any) -> None:

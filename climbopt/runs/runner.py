@@ -85,11 +85,12 @@ def _write_failed(summary: dict[str, Any], what: str, exc: BaseException) -> Non
 def run(spec: Spec, out: Path | None = None, track: bool = True,
         solver_options: dict[str, Any] | None = None, warm_start: Any = None,
         parent_run_id: str | None = None, figures: bool = True, progress: Any = None,
-        run_name: str | None = None) -> tuple[Solution, Path]:
+        run_name: str | None = None, sensitivity: bool = True) -> tuple[Solution, Path]:
     """Solve ``spec``; returns the solution and its run folder (written in every case).
 
     ``progress``: a callable given each solver iteration (``ON_ITERATION``, for backends that
-    report progress); ``run_name``: the MLflow run's name (default: the folder's).
+    report progress); ``run_name``: the MLflow run's name (default: the folder's);
+    ``sensitivity``: the optimum's sensitivities (:mod:`climbopt.runs.sensitivity`).
 
     Ctrl-C and SIGTERM at any stage (build, solve, re-simulation, figures, logging) stop the
     run: its summary says ``killed`` and ``complete: false``, its MLflow run ends KILLED, and
@@ -98,11 +99,11 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
 
     with interrupt.handling():
         return _run(spec, out, track, solver_options, warm_start, parent_run_id, figures,
-                    progress, run_name)
+                    progress, run_name, sensitivity)
 
 
 def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures, progress,
-         run_name):
+         run_name, sensitivity):
     from climbopt.runs import interrupt
     from climbopt.runs.problem import Problem
 
@@ -158,7 +159,7 @@ def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures, p
             sol = problem.solve(opts, warm_start=warm_start)
         check()  # IPOPT returns NonIpopt_Exception_Thrown on an interrupt it caught
         sol.summary.update(base)
-        _verify_and_save(problem, sol, folder, figures, check, begin)
+        _verify_and_save(problem, sol, folder, figures, check, begin, sensitivity)
         begin("save")
         sol.summary["complete"] = not sol.summary.get("write_errors")
         tracked = _with_run_id(tracked, sol.summary)
@@ -289,7 +290,7 @@ def _announce(stage: str) -> None:
 
 
 def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool, check,
-                     begin=_announce) -> None:
+                     begin=_announce, sensitivity: bool = True) -> None:
     from climbopt.runs.files import atomic, write_json
     from climbopt.runs.verify import resimulate
 
@@ -299,6 +300,12 @@ def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool, check,
     check()  # CVODES swallows an interrupt: the re-simulation's numbers are then garbage
     ver.pop("trajectory")
     sol.summary.update(ver)
+    if sensitivity and sol.summary.get("status") == "optimal":
+        from climbopt.runs.sensitivity import attach
+
+        begin("sensitivity")
+        attach(problem, sol)
+        check()
     try:
         write_json(folder / "active_constraints.json", _jsonable(problem.active_report()))
         sol.save(folder)
@@ -312,7 +319,10 @@ def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool, check,
         for name, draw in (("trajectory.png",
                             lambda p: plots.stick_figure(model, sol, p, phases=phases)),
                            ("energy_work.png",
-                            lambda p: plots.energy_work(model, sol, phases, p))):
+                            lambda p: plots.energy_work(model, sol, phases, p)),
+                           ("sensitivity.png", lambda p: plots.sensitivity(sol.summary, p))):
+            if name == "sensitivity.png" and not sol.summary.get("elasticity"):
+                continue
             try:
                 with atomic(folder / name) as tmp:
                     draw(tmp)

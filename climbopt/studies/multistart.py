@@ -29,7 +29,7 @@ def solve_guess(spec, strategy: str, folder: str) -> dict[str, Any]:
 
     spec = replace(spec, initial_guess=replace(spec.initial_guess, strategy=strategy,
                                                from_run=None))
-    sol, _ = run(spec, out=Path(folder), track=False, figures=False)
+    sol, _ = run(spec, out=Path(folder), track=False, figures=False, sensitivity=False)
     return _jsonable(sol.summary)
 
 
@@ -103,7 +103,7 @@ def parse_guesses(text: str) -> list[str]:
 
 def run_multistart(spec, guesses_text: str, out=None, track: bool = True,
                    figures: bool = True, progress=None, run_name: str | None = None,
-                   solver_options=None):
+                   solver_options=None, sensitivity: bool = True):
     """``climbopt run --multistart``: every guess solved (in ``<run>/multistart``), then the run
     itself, through the one run path, warm-started from the best optimum (cold from the spec's
     own strategy if no guess reached one). In MLflow the run has one child per guess and
@@ -118,7 +118,7 @@ def run_multistart(spec, guesses_text: str, out=None, track: bool = True,
         warm = str((folder / "multistart" / rows[best]["folder"]).resolve())
         final = replace(spec, initial_guess=replace(spec.initial_guess, from_run=warm))
     sol, folder = run(final, out=folder, track=track, figures=figures, progress=progress,
-                      run_name=run_name, solver_options=solver_options)
+                      run_name=run_name, solver_options=solver_options, sensitivity=sensitivity)
     sol.summary["multistart"] = [{k: r[k] for k in ("guess", "status", "cot", "iterations",
                                                     "best")} for r in rows]
     sol.save(folder)

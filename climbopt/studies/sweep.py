@@ -38,7 +38,7 @@ def solve_point(spec, folder: str, warm_folder: str | None) -> dict[str, Any]:
     if warm_folder is not None:
         spec = replace(spec, initial_guess=replace(spec.initial_guess, from_run=warm_folder))
     try:
-        sol, _ = run(spec, out=Path(folder), track=False, figures=False)
+        sol, _ = run(spec, out=Path(folder), track=False, figures=False, sensitivity=False)
     except KeyboardInterrupt:
         if driver_gone():  # its folder says killed
             import os

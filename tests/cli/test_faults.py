@@ -95,7 +95,7 @@ def _killed_run_checks(tmp_path, code, err, stage):
     assert "Traceback" not in err, err
     assert _mlflow_statuses(tmp_path, wait=20) == ["KILLED"]
     said = s["message"].rsplit(" during ", 1)[-1]
-    order = ["build", "solve", "resimulate", "figures", "save", "logging"]
+    order = ["build", "solve", "resimulate", "sensitivity", "figures", "save", "logging"]
     assert order.index(said) >= order.index(stage), s["message"]
     # nothing computed after the stage it names
     if order.index(said) <= order.index("resimulate"):

@@ -53,7 +53,7 @@ def test_infeasible_says_why(tmp_path, capsys):
 
 
 def test_failure_names_its_traceback(tmp_path, capsys):
-    from climbopt.cli import _print_summary
+    from climbopt.console import print_summary as _print_summary
 
     folder = tmp_path / "f"
     folder.mkdir()

@@ -280,6 +280,22 @@ class CasadiBackend(Backend):
             ubx=np.concatenate(self._ubx), lbg=np.concatenate(self._lbg),
             ubg=np.concatenate(self._ubg))
 
+    def lagrangian(self, x, lam_x, lam_g):
+        """Backend.lagrangian on the declared SX NLP (the fatrop solver's too: one NLP)."""
+        flat = self.nlp()
+        x, lam_x, lam_g = (np.asarray(a, float).ravel() for a in (x, lam_x, lam_g))
+        if (x.size, lam_x.size, lam_g.size) != (flat.x.numel(), flat.x.numel(),
+                                                 flat.g.numel()):
+            raise ValueError(f"the NLP has {flat.x.numel()} variables and {flat.g.numel()} "
+                             f"constraints; got x {x.size}, lam_x {lam_x.size}, "
+                             f"lam_g {lam_g.size}")
+        f, g = ca.Function("lagrangian", [flat.x, flat.p], [flat.f, flat.g])(x, flat.pval)
+        g = _np(g)
+        bg = np.where(lam_g > 0, flat.ubg, flat.lbg)
+        bx = np.where(lam_x > 0, flat.ubx, flat.lbx)
+        bg, bx = np.where(np.isfinite(bg), bg, g), np.where(np.isfinite(bx), bx, x)
+        return float(f) + float(lam_g @ (g - bg)) + float(lam_x @ (x - bx))
+
     # -- solve ------------------------------------------------------------------------------------
     def _ipopt_options(self, options):
         user = {**DEFAULT_IPOPT, **dict(self.options.options), **dict(options or {})}

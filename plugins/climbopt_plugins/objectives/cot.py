@@ -29,6 +29,7 @@ class CoT(Objective):
     __doc__ = __doc__
     name = "cot"
     Options = WorkOptions
+    is_cot = True
 
     def expression(self, ctx):
         positive = self.work_counting() == "positive"

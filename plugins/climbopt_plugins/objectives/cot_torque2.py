@@ -32,6 +32,7 @@ class CoTTorque2(CoT):
     __doc__ = __doc__
     name = "cot_torque2"
     Options = Torque2Options
+    is_cot = False
 
     def expression(self, ctx):
         loss = ctx.torque_squared() / self.options.R

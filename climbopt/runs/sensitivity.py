@@ -1,0 +1,171 @@
+"""The optimum's sensitivity to every parameter and limit, from the solved NLP (no re-solves).
+
+For an optimum x* with multipliers lam of the NLP min f(x; p) s.t. lbg(p) <= g(x; p) <= ubg(p),
+lbx(p) <= x <= ubx(p), the envelope theorem (first-order parametric sensitivity, e.g.
+Fiacco 1976) gives
+
+    dJ*/dp = d/dp [ f(x*; p) + lam_g^T (g(x*; p) - b_g(p)) + lam_x^T (x* - b_x(p)) ]
+
+with x* and lam held fixed, b the bound each multiplier's sign says is active (the upper one
+for lam > 0). The bracket is the backend's :meth:`~climbopt.plugin.interfaces.Backend.lagrangian`.
+Every way a parameter enters the problem counts, whatever the core does with it: the dynamics
+(M, f_cg, J take p symbolically), the start and end pose (solved from the parameters), the
+total mass and gravity in the CoT's denominator, the limits' bounds. So the derivative is
+taken of that bracket over NLPs rebuilt at p +- h (central differences of a smooth function at
+a fixed point; builds, no solves), with the NLP's state resolution kept. Valid while the active
+set does not change; docs/design.md, "Sensitivities".
+
+The CoT's own derivative equals the objective's when the objective is the CoT; otherwise it
+would need dx*/dp (a KKT solve) and is not reported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from climbopt.errors import SpecError
+from climbopt.problem.spec import Spec
+
+#: relative step of the central difference (of a smooth function: truncation ~ h^2)
+REL_STEP = 1e-4
+#: the step's floor by unit, where the value is 0 (an undamped joint, a zero pitch)
+FLOOR = {"m": 1e-3, "rad": 1e-2, "N m s/rad": 1e-5}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One quantity the optimum depends on: its key (``params.l_tail``, ``limits.power_max``,
+    ``task.jump_height``, ``pose.body_x``), SI value and unit, and how to set it in a spec."""
+
+    key: str
+    value: float
+    unit: str
+    set: Callable[[Spec, float], Spec]
+
+
+def _set(section: str, name: str) -> Callable[[Spec, float], Spec]:
+    def apply(spec: Spec, v: float) -> Spec:
+        return dataclasses.replace(spec, **{section: dataclasses.replace(
+            getattr(spec, section), **{name: v})})
+    return apply
+
+
+def _set_param(name: str) -> Callable[[Spec, float], Spec]:
+    def apply(spec: Spec, v: float) -> Spec:
+        m = spec.morphology
+        return dataclasses.replace(spec, morphology=dataclasses.replace(
+            m, params={**m.params, name: v}))
+    return apply
+
+
+def _set_pose(name: str, defaults: dict[str, float]) -> Callable[[Spec, float], Spec]:
+    def apply(spec: Spec, v: float) -> Spec:
+        m = spec.morphology
+        return dataclasses.replace(spec, morphology=dataclasses.replace(
+            m, pose={**defaults, **(m.pose or {}), name: v}))
+    return apply
+
+
+def parameters(spec: Spec, model) -> list[Parameter]:
+    """What a run's sensitivities are taken to: every morphology parameter, the start pose's
+    parameters (when the pose is solved from them), torque_max, power_max, the jump height and
+    the stride time (when it is given, not chosen)."""
+    morph = model.morph
+    out = [Parameter(f"params.{k}", model.params[k], morph.params[k].unit, _set_param(k))
+           for k in morph.params]
+    pose_params = getattr(morph, "pose_params", None) or {}
+    if not isinstance(spec.morphology.pose, tuple):
+        defaults = {k: float(p.value) for k, p in pose_params.items()}
+        given = spec.morphology.pose or {}
+        out += [Parameter(f"pose.{k}", float(given.get(k, defaults[k])), p.unit,
+                          _set_pose(k, defaults)) for k, p in pose_params.items()]
+    lim, task = spec.limits, spec.task
+    out += [Parameter("limits.torque_max", lim.torque_max, "N m", _set("limits", "torque_max")),
+            Parameter("limits.power_max", lim.power_max, "W", _set("limits", "power_max")),
+            Parameter("task.jump_height", task.jump_height, "m", _set("task", "jump_height"))]
+    if not task.free_time:
+        out.append(Parameter("task.stride_time", task.stride_time, "s",
+                             _set("task", "stride_time")))
+    return out
+
+
+def step(par: Parameter) -> float:
+    return REL_STEP * (abs(par.value) if par.value else FLOOR.get(par.unit, 1.0))
+
+
+def _lagrangian_at(problem, par: Parameter, v: float, point) -> float:
+    """The Lagrangian of ``problem``'s NLP rebuilt with ``par`` at ``v``, at the fixed point."""
+    from climbopt.runs.problem import Problem
+
+    return Problem(par.set(problem.spec, v), problem.refine).backend.lagrangian(*point)
+
+
+def _derivative(problem, par: Parameter, h: float, base: float, point) -> tuple[float, bool]:
+    """Central difference; forward from the optimum where p - h is not allowed (r - h < 0)."""
+    up = _lagrangian_at(problem, par, par.value + h, point)
+    try:
+        down = _lagrangian_at(problem, par, par.value - h, point)
+    except SpecError:
+        return (up - base) / h, True
+    return (up - down) / (2 * h), False
+
+
+def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any]
+                  ) -> dict[str, Any]:
+    """The summary's sensitivity fields for an optimum of ``problem`` (its NLP's x and
+    multipliers in ``arrays``): ``dobjective_d`` (dJ*/dp, SI per the parameter's unit),
+    ``dcot_d`` (the CoT's, where the objective is the CoT), ``elasticity`` (p / J dJ*/dp,
+    dimensionless: the bar chart's) and ``sensitivity`` (method, seconds, what was skipped
+    and why)."""
+    t0 = time.perf_counter()
+    x, lam_x, lam_g = (np.asarray(arrays[k], float) for k in ("nlp_x", "nlp_lam_x", "nlp_lam_g"))
+    meta: dict[str, Any] = {"method": "envelope theorem: central differences of the NLP's "
+                                      "Lagrangian at the fixed optimum over rebuilt NLPs",
+                            "rel_step": REL_STEP, "skipped": {}}
+    try:
+        base = problem.backend.lagrangian(x, lam_x, lam_g)
+    except NotImplementedError as exc:
+        meta.update(available=False, why=str(exc) or f"backend {problem.backend.name!r} does "
+                    "not evaluate its Lagrangian", seconds=time.perf_counter() - t0)
+        return {"sensitivity": meta}
+    d: dict[str, float] = {}
+    for par in parameters(problem.spec, problem.model):
+        h = step(par)
+        try:
+            d[par.key], sided = _derivative(problem, par, h, base, (x, lam_x, lam_g))
+        except (SpecError, ValueError) as exc:
+            meta["skipped"][par.key] = str(exc)
+            continue
+        if sided:
+            meta.setdefault("one_sided", []).append(par.key)
+    J = float(summary.get("objective", base))
+    values = {p.key: p.value for p in parameters(problem.spec, problem.model)}
+    out: dict[str, Any] = {"dobjective_d": d,
+                           "elasticity": {k: v * values[k] / J if J else math.nan
+                                          for k, v in d.items()}}
+    if getattr(problem.objective, "is_cot", False):
+        out["dcot_d"] = dict(d)
+    else:
+        meta["cot"] = (f"objective {problem.objective.name!r} is not the CoT: the CoT's "
+                       "derivative needs dx*/dp, not computed")
+    meta.update(available=True, units={p.key: p.unit for p in
+                                       parameters(problem.spec, problem.model)},
+                seconds=time.perf_counter() - t0)
+    out["sensitivity"] = meta
+    return out
+
+
+def attach(problem, sol) -> None:
+    """Add :func:`sensitivities` to ``sol``'s summary. A failure is recorded there
+    (``sensitivity.why``), not raised: the optimum stands without its sensitivities."""
+    try:
+        sol.summary.update(sensitivities(problem, sol.arrays, sol.summary))
+    except Exception as exc:
+        sol.summary["sensitivity"] = {"available": False, "why": f"{type(exc).__name__}: {exc}"}
