@@ -76,9 +76,11 @@ def build_parser() -> argparse.ArgumentParser:
                     "limits.wall=contact_points")
     from climbopt.studies.compare import add_parser as _compare
     from climbopt.studies.reproduce import add_parser as _reproduce
+    from climbopt.studies.scaling_study import add_parser as _scale
 
     _compare(sub)
     _reproduce(sub)
+    _scale(sub)
     from climbopt.animate import add_parser as _animate
     from climbopt.runs.export import add_parser as _export
 
@@ -124,6 +126,10 @@ def _main(argv=None) -> int:
             from climbopt.studies.reproduce import main_reproduce
 
             return main_reproduce(args)
+        if args.command == "scale":
+            from climbopt.studies.scaling_study import main_scale
+
+            return main_scale(args)
         if args.command == "run":
             from climbopt.runs.interrupt import handling
 
@@ -237,7 +243,7 @@ def _resolved_pose(d, notes, spec, morph, model) -> None:
 
     declared = getattr(morph, "pose_params", None) or {}
     if declared and not isinstance(spec.morphology.pose, tuple):
-        d["morphology"]["pose"] = pose_values(morph, spec.morphology.pose)
+        d["morphology"]["pose"] = pose_values(morph, spec.morphology.pose, params=model.params)
         notes["morphology.pose"] = ("the start pose's parameters (" + ", ".join(
             f"{k} {p.unit}" for k, p in declared.items()) + "), solved for q")
     if spec.morphology.damped is None:

@@ -296,3 +296,57 @@ def sensitivity(summary: dict, path: Path) -> Path:
     fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
+
+
+def scaling_figure(rows: list[dict], birds: list[dict], law, path: Path) -> Path:
+    """``climbopt scale``: (a) the optimal mean velocity dy / dt of each scaled climber against
+    its body mass, beside the ballistic limit sqrt(g dy / 2) at its jump height and the birds'
+    measured velocities; (b) its CoT. Hollow: the stride time ended on its bound (the optimum
+    lies beyond the range searched); a cross on the axis: no solution."""
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.0, 4.0))
+    mass = np.array([r["mass_kg"] for r in rows], float)
+    order = np.argsort(mass)
+    bal = np.array([np.nan if r["ballistic_velocity"] is None else r["ballistic_velocity"]
+                    for r in rows], float)
+    ax.plot(mass[order] * 1e3, bal[order], "k--", lw=1, label="ballistic limit sqrt(g dy / 2)")
+    for r in rows:
+        m = r["mass_kg"] * 1e3
+        if r["velocity"] is None:
+            ax.plot(m, 0.0, "x", color="tab:red", ms=8, clip_on=False)
+            bx.plot(m, 0.0, "x", color="tab:red", ms=8, clip_on=False)
+            continue
+        face = "none" if r["stride_time_at_bound"] else "tab:blue"
+        ax.plot(m, r["velocity"], "o", mec="tab:blue", mfc=face, ms=7)
+        bx.plot(m, r["cot"], "o", mec="tab:blue", mfc=face, ms=7)
+        ax.annotate(r["species"], (m, r["velocity"]), fontsize=7, xytext=(4, 4),
+                    textcoords="offset points")
+    for b in birds:
+        ax.plot(b["mass_kg"] * 1e3, b["velocity"], "s" if not b["synthetic"] else "D",
+                color="tab:green" if not b["synthetic"] else "tab:gray", ms=5)
+    ax.plot([], [], "o", mec="tab:blue", mfc="tab:blue", label="model, optimal stride time")
+    ax.plot([], [], "o", mec="tab:blue", mfc="none", label="model, stride time at its bound")
+    ax.plot([], [], "x", color="tab:red", label="model, no solution")
+    if any(not b["synthetic"] for b in birds):
+        ax.plot([], [], "s", color="tab:green", ms=5, label="birds, measured")
+    if any(b["synthetic"] for b in birds):
+        ax.plot([], [], "D", color="tab:gray", ms=5, label="synthetic tracks (not birds)")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    for a in (ax, bx):
+        a.set_xscale("log")
+        a.xaxis.set_major_formatter(ScalarFormatter())
+        a.xaxis.set_minor_formatter(NullFormatter())
+        a.set_xlabel("body mass (g)")
+        a.grid(alpha=0.3, which="both")
+    ax.set_ylabel("mean climbing velocity dy / dt (m/s)")
+    ax.set_ylim(bottom=0.0)
+    ax.legend(fontsize=7, loc="upper left")
+    bx.set_ylabel("CoT (1)")
+    cots = [r["cot"] for r in rows if r["cot"] is not None]
+    bx.set_ylim(0.0, 1.15 * max(cots) if cots else 1.0)
+    ax.set_title(f"(a) velocity, law {law.name!r}", fontsize=10)
+    bx.set_title("(b) cost of transport at the optimum", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path

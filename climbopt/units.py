@@ -8,6 +8,7 @@ dimension M^a L^b T^c has SI value = scaled value * mass^a * length^b * time^c.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 # (mass, length, time) exponents of the units used in declarations and specs.
@@ -38,6 +39,23 @@ class UnitSystem:
     mass: float = 1e-2
     length: float = 1e-2
     time: float = 1e-2
+
+    @classmethod
+    def for_mass(cls, total_mass: float) -> UnitSystem:
+        """The default system (1 cm, 10 g, 10 ms, suited to a climber of about 10 g) scaled to
+        a climber of ``total_mass`` (kg) as geometric and dynamic similarity would scale it:
+        lengths by s, masses by s^3, times by s^0.5, with s = (total_mass / 10 g)^(1/3)
+        rounded to a power of 2^(1/4). A 300 g woodpecker's NLP is then written in numbers
+        of the same size as a 9 g treecreeper's (IPOPT is not scale-invariant), while every
+        climber within about 0.77-1.30 times the 10 g keeps the defaults exactly."""
+        if not (math.isfinite(total_mass) and total_mass > 0):
+            return cls()
+        d = cls()
+        k = round(4 * math.log2(total_mass / d.mass) / 3)
+        if k == 0:
+            return d
+        s = 2.0 ** (k / 4)
+        return cls(mass=d.mass * s**3, length=d.length * s, time=d.time * s**0.5)
 
     def factor(self, unit: str) -> float:
         """SI value of one internal unit of ``unit``."""

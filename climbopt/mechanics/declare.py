@@ -24,6 +24,7 @@ joint, in the order the declaration lists the joints. The start pose may be decl
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -36,6 +37,9 @@ class Param:
 
     ``lower`` is the smallest admissible value; ``strict`` makes it exclusive (masses, lengths).
     ``upper`` is the largest (inclusive; a start-pose parameter's declared range).
+    ``bounds``: a start-pose parameter's range as a function of the morphology's parameter
+    values, ``p -> (lower, upper)`` (a reach ``2 l_leg``, not a number fixed at one size);
+    ``lower`` and ``upper`` are then its values at the defaults.
     """
 
     value: float
@@ -44,6 +48,14 @@ class Param:
     lower: float = 0.0
     strict: bool = True
     upper: float = math.inf
+    bounds: Callable[[Mapping[str, float]], tuple[float, float]] | None = None
+
+    def range(self, params: Mapping[str, float] | None = None) -> tuple[float, float]:
+        """(lower, upper) at the parameter values ``params`` (the declared numbers without)."""
+        if self.bounds is None or params is None:
+            return self.lower, self.upper
+        lo, hi = self.bounds(params)
+        return float(lo), float(hi)
 
 
 @dataclass(frozen=True)

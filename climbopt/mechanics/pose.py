@@ -123,9 +123,11 @@ def _newton(fn: ca.Function, q: np.ndarray, p: np.ndarray,
 
 
 def pose_values(morph, given: Mapping[str, float] | None = None,
-                field: str = "morphology.pose") -> dict[str, float]:
+                field: str = "morphology.pose",
+                params: Mapping[str, float] | None = None) -> dict[str, float]:
     """The pose parameters' values: the declared defaults (``Morphology.pose_params``) with
-    ``given`` applied; an unknown name or a value outside its declared range is a SpecError
+    ``given`` applied; an unknown name or a value outside its declared range (at the
+    morphology's parameter values ``params``, where the range depends on them) is a SpecError
     naming ``field.<name>``, the range and the parameter's meaning."""
     declared = getattr(morph, "pose_params", {}) or {}
     values = {k: float(v.value) for k, v in declared.items()}
@@ -137,11 +139,13 @@ def pose_values(morph, given: Mapping[str, float] | None = None,
         par = declared[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise SpecError(f"{field}.{k}", f"must be a finite number ({par.unit}); got {v!r}")
-        low_ok = v > par.lower if par.strict else v >= par.lower
-        if not (low_ok and v <= par.upper):
+        lower, upper = par.range(params)
+        low_ok = v > lower if par.strict else v >= lower
+        if not (low_ok and v <= upper):
             lo = "(" if par.strict else "["
-            raise SpecError(f"{field}.{k}", f"must be within {lo}{par.lower:g}, {par.upper:g}] "
-                            f"{par.unit} ({par.doc}); got {v!r}")
+            at = "" if par.bounds is None or params is None else " at these parameters"
+            raise SpecError(f"{field}.{k}", f"must be within {lo}{lower:g}, {upper:g}] "
+                            f"{par.unit}{at} ({par.doc}); got {v!r}")
         values[k] = float(v)
     return values
 
@@ -153,7 +157,7 @@ def solve_pose(morph, params: Mapping[str, float],
     from climbopt.mechanics.derive import symbolic_model
 
     sm = symbolic_model(morph)
-    values = pose_values(morph, pose)
+    values = pose_values(morph, pose, params=params)
     pose = sm.decl.pose
     if pose is None:
         raise NotImplementedError(f"morphology {sm.name!r} ({type(morph).__module__}) declares "

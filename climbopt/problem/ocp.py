@@ -150,7 +150,7 @@ def build_ocp(spec: Spec, model: Model, phase_defs) -> OCP:
             free_wall_points=tuple(w for w in model.wall_points if w not in held_points),
             clearance=clearance(spec, model, held_points, cons, q0),
             liftoff=getattr(pd, "liftoff", "zero")))
-    return OCP(spec, model, phases)
+    return OCP(spec, model, phases, UnitSystem.for_mass(model.total_mass))
 
 
 def clearance(spec: Spec, model: Model, held: set[str], contacts: tuple[str, ...] = (),

@@ -38,14 +38,16 @@ from climbopt.plugin.interfaces import Morphology
 #: ranges the paper's description of the treecreeper's clinging pose allows for this model.
 POSE_PARAMS = {
     "body_x": Param(0.015, "m", "the body centre's distance from the wall: the body's half "
-                    "width a = 7 mm out of it, the legs' reach 2 l_leg = 20 mm", lower=0.007,
-                    strict=False, upper=0.020),
+                    "width a out of it, within the legs' reach 2 l_leg (7-20 mm at the "
+                    "defaults)", lower=0.007, strict=False, upper=0.020,
+                    bounds=lambda p: (p["a"], 2 * p["l_leg"])),
     "pitch": Param(0.0, "rad", "the body's pitch, head towards the wall positive: within the "
                    "15 degrees the birds pitch (Fig. 3 b3)", lower=-math.radians(15),
                    strict=False, upper=math.radians(15)),
     "foot_below": Param(0.005, "m", "the foot's height below the body centre: the legs hang "
-                        "from the hip, within their reach 2 l_leg = 20 mm", lower=0.0,
-                        strict=False, upper=0.020),
+                        "from the hip, within their reach 2 l_leg (20 mm at the defaults)",
+                        lower=0.0, strict=False, upper=0.020,
+                        bounds=lambda p: (0.0, 2 * p["l_leg"])),
 }
 
 
