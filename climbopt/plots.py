@@ -309,8 +309,12 @@ def scaling_figure(rows: list[dict], birds: list[dict], law, path: Path) -> Path
     bal = np.array([np.nan if r["ballistic_velocity"] is None else r["ballistic_velocity"]
                     for r in rows], float)
     ax.plot(mass[order] * 1e3, bal[order], "k--", lw=1, label="ballistic limit sqrt(g dy / 2)")
-    for r in rows:
+    for i, r in enumerate(rows):
         m = r["mass_kg"] * 1e3
+        lo, hi, dy = r.get("stride_time_min"), r.get("stride_time_max"), r["jump_height"]
+        if lo and hi and dy:  # the velocities the stride-time bounds allow
+            ax.plot([m, m], [dy / hi, dy / lo], color="0.75", lw=3, solid_capstyle="butt",
+                    zorder=0)
         if r["velocity"] is None:
             ax.plot(m, 0.0, "x", color="tab:red", ms=8, clip_on=False)
             bx.plot(m, 0.0, "x", color="tab:red", ms=8, clip_on=False)
@@ -318,14 +322,15 @@ def scaling_figure(rows: list[dict], birds: list[dict], law, path: Path) -> Path
         face = "none" if r["stride_time_at_bound"] else "tab:blue"
         ax.plot(m, r["velocity"], "o", mec="tab:blue", mfc=face, ms=7)
         bx.plot(m, r["cot"], "o", mec="tab:blue", mfc=face, ms=7)
-        ax.annotate(r["species"], (m, r["velocity"]), fontsize=7, xytext=(4, 4),
-                    textcoords="offset points")
+        ax.annotate(r["species"], (m, r["velocity"]), fontsize=7,
+                    xytext=(5, 6 if i % 2 else -10), textcoords="offset points")
     for b in birds:
         ax.plot(b["mass_kg"] * 1e3, b["velocity"], "s" if not b["synthetic"] else "D",
                 color="tab:green" if not b["synthetic"] else "tab:gray", ms=5)
     ax.plot([], [], "o", mec="tab:blue", mfc="tab:blue", label="model, optimal stride time")
     ax.plot([], [], "o", mec="tab:blue", mfc="none", label="model, stride time at its bound")
     ax.plot([], [], "x", color="tab:red", label="model, no solution")
+    ax.plot([], [], color="0.75", lw=3, label="velocities the stride-time bounds allow")
     if any(not b["synthetic"] for b in birds):
         ax.plot([], [], "s", color="tab:green", ms=5, label="birds, measured")
     if any(b["synthetic"] for b in birds):

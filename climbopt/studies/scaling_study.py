@@ -32,8 +32,9 @@ from climbopt.studies.claims import read_file
 
 KEYS = ("version", "spec", "law", "experiment", "set", "stride_time_range", "species")
 COLUMNS = ("species", "mass_kg", "scale", "status", "certified", "cot", "stride_time",
-           "stride_time_at_bound", "velocity", "jump_height", "ballistic_velocity",
-           "ballistic_ratio", "torque_max", "power_max", "folder")
+           "stride_time_at_bound", "stride_time_min", "stride_time_max", "velocity",
+           "jump_height", "ballistic_velocity", "ballistic_ratio", "torque_max", "power_max",
+           "folder")
 
 
 @dataclass(frozen=True)
@@ -119,9 +120,12 @@ def rows_of(sweep_rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         s = json.loads(f.read_text()) if f.is_file() else {}
         ok = s.get("status") == "optimal"
         spec = s.get("spec") or {}
-        dy = (spec.get("task") or {}).get("jump_height")
+        dy = (spec.get("task") or {}).get("jump_height")  # m
         row = {k: r.get(k) for k in ("species", "mass_kg", "scale", "status", "folder")}
+        task = spec.get("task") or {}
         row.update(certified=s.get("certified"), jump_height=dy,
+                   stride_time_min=task.get("stride_time_min"),
+                   stride_time_max=task.get("stride_time_max"),
                    torque_max=(spec.get("limits") or {}).get("torque_max"),
                    power_max=(spec.get("limits") or {}).get("power_max"),
                    ballistic_velocity=None if dy is None else scaling.ballistic_velocity(dy))
