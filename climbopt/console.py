@@ -27,6 +27,8 @@ def print_summary(s: dict, folder: Path) -> None:
     if task.get("stride_time_min") is not None:  # a free stride time: what the optimum chose
         print(f"stride time   {g('stride_time')} s, chosen in [{task['stride_time_min']:g}, "
               f"{task['stride_time_max']:g}] s; velocity {g('velocity')} m/s")
+    for line in design_lines(s):
+        print(line)
     print(f"peak torque   {g('peak_torque')} N m; peak power {g('peak_power')} W (NLP), "
           f"{g('peak_power_resim')} W (re-simulated)")
     print(f"solve         {s.get('iterations')} iterations, {g('solve_seconds', '{:.2f}')} s "
@@ -51,6 +53,20 @@ def print_summary(s: dict, folder: Path) -> None:
     if line:
         print(line)
     print(f"saved         {folder}")
+
+
+def design_lines(s: dict) -> list[str]:
+    """A line a design variable ([design]): its optimal value, its bounds, and whether it sits
+    at one of them (the answer is then the bound's, not an interior optimum)."""
+    lo, hi = s.get("design_min") or {}, s.get("design_max") or {}
+    out = []
+    for name, v in (s.get("design") or {}).items():
+        a, b = lo.get(name, float("nan")), hi.get(name, float("nan"))
+        tol = 1e-6 * (b - a)
+        at = " (at its lower bound)" if v - a <= tol else (
+            " (at its upper bound)" if b - v <= tol else "")
+        out.append(f"design        {name} = {v:.6g}, chosen in [{a:g}, {b:g}]{at}")
+    return out
 
 
 def sensitivity_line(s: dict, top: int = 4) -> str | None:

@@ -67,6 +67,17 @@ class Model:
                                 f"inertia {j:g} kg m^2; both must be > 0")
         self.total_mass = float(fn["mass"](self._p))
 
+    def with_params(self, values: Mapping[str, float]) -> Model:
+        """This model (the same derived functions) with the parameters ``values`` (SI) set:
+        e.g. a design question's optimum (climbopt.problem.design)."""
+        import copy
+
+        out = copy.copy(self)
+        out.params = resolve_params(self.morph, {**self.params, **values})
+        out._p = np.array([out.params[k] for k in self.sym.param_names])
+        out.total_mass = float(self.sym.functions["mass"](out._p))
+        return out
+
     # -- parameters in a unit system -------------------------------------------------------
     def param_vector(self, units: UnitSystem = SI) -> np.ndarray:
         """Parameter values in ``units`` (in the order of the symbolic model's p)."""

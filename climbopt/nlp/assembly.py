@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from climbopt.nlp import design
 from climbopt.nlp.limits import LimitRows
 from climbopt.nlp.stages import Node, PhaseBlock, QuadPoint, Stage, StageStructure
 from climbopt.plugin.interfaces import Backend, Transcription
@@ -117,6 +118,7 @@ class Assembly(LimitRows):
         self.refine = dict(refine or {})
         self.st = StageStructure(ocp)
         self.p = None
+        self.q_end: Any = None  # the final pose, internal units (an expression with [design])
 
     # -- recording verbs ---------------------------------------------------------------------
     def variable(self, name, n, role, phase, frac, stage, lb=-np.inf, ub=np.inf, init=0.0):
@@ -150,9 +152,9 @@ class Assembly(LimitRows):
     # -- the NLP --------------------------------------------------------------------------------
     def run(self) -> StageStructure:
         ocp, st, n = self.ocp, self.st, self.ocp.model.n
-        self.p = self.backend.parameter("p", ocp.p)
-        q0i = ocp.qi(ocp.q_start)
-        q, qd = self.node(0, ocp.phases[0], 0, q0i, q0i, np.zeros(n), np.zeros(n))
+        self.p = st.p = design.parameters(self)  # design variables in p ([design])
+        q, qd = design.start_node(self, ocp.phases[0])
+        self.q_end = design.end_pose(self, q)
         h_total = 0
         resolution = self.transcription.resolution()
         for iph, ph in enumerate(ocp.phases):
@@ -342,7 +344,10 @@ class Assembly(LimitRows):
                     ocp.momentum_units + ocp.contact_units(ph.contacts, "rate"), stage.index)
         # the landing contacts sit where the final pose has them
         cf = ocp.model.sym.constraint_values(ph.added)
-        target = np.asarray(cf(ocp.qi(ocp.q_end), ocp.p)).ravel()
+        if ocp.spec.design is None:
+            target = np.asarray(cf(ocp.qi(ocp.q_end), ocp.p)).ravel()
+        else:  # where the optimised start pose, raised, has them
+            target = self.backend.apply(cf, self.q_end, self.p)
         self.impose(self.backend.apply(cf, q, self.p) - target, len(ph.added),
                     f"{ph.name}/touchdown", "touchdown", ph.name,
                     ocp.contact_units(ph.added, "value"), stage.index)
@@ -365,11 +370,13 @@ class Assembly(LimitRows):
         :meth:`climbopt.problem.ocp.OCP.rest_projector`)."""
         ocp = self.ocp
         N = ocp.rest_projector()
-        qe = ocp.qi(ocp.q_end)
+        qe = self.q_end
+        if isinstance(qe, np.ndarray):
+            qe = [float(v) for v in qe]
         nr, n = N.shape[1], ocp.model.n
         # A row mixes lengths and angles, so its violation is reported in the unit with the
         # larger SI factor (rad, rad/s): an upper bound.
-        rows_q = [sum(float(N[i, j]) * (q[i] - float(qe[i])) for i in range(n))
+        rows_q = [sum(float(N[i, j]) * (q[i] - qe[i]) for i in range(n))
                   for j in range(nr)]
         rows_qd = [sum(float(N[i, j]) * qd[i] for i in range(n)) for j in range(nr)]
         for j in range(nr):

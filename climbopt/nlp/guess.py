@@ -105,6 +105,11 @@ def warm_start_from(sol, problem) -> dict | None:
         elif v.role == "h":
             dur = t[idx[-1]] - t[idx[0]]
             backend.set_initial(v.handle, dur / ocp.phases[v.phase].segments / ocp.f("s"))
+        elif v.role == "design" and st.design is not None:  # [design]: the saved optimum's
+            saved = sol.summary.get("design") or {}
+            if set(st.design.names) <= set(saved):
+                backend.set_initial(v.handle, [ocp.units.to_internal(saved[n], u) for n, u
+                                               in zip(st.design.names, st.design.units)])
     return None
 
 

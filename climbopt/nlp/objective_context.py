@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from climbopt.nlp.design import total_mass
 from climbopt.nlp.stages import QuadPoint, StageStructure
 
 
@@ -18,9 +19,10 @@ def vsum(v, n: int):
 class ObjectiveContext:
     """Quadrature over the transcription's interior points (weights w = h B_j).
 
-    ``m0`` (kg), ``g`` (m s^-2) and ``dy`` (m) are floats; ``work()`` (``work(positive=True)``:
-    the positive work only) and ``torque_squared()`` are backend expressions in J and
-    N^2 m^2 s. With ``stages``, the quadrature runs over those
+    ``m0`` (kg), ``g`` (m s^-2) and ``dy`` (m) are floats (``m0`` a backend expression when
+    a design question frees masses without ``design.fixed_mass``: climbopt.nlp.design);
+    ``work()`` (``work(positive=True)``: the positive work only) and ``torque_squared()``
+    are backend expressions in J and N^2 m^2 s. With ``stages``, the quadrature runs over those
     stages only (a stage's share of a separable objective, see
     :attr:`climbopt.plugin.interfaces.Objective.separable`).
     """
@@ -30,7 +32,7 @@ class ObjectiveContext:
         self.structure, self.backend = structure, backend
         ocp = structure.ocp
         self.ocp = ocp
-        self.m0 = ocp.m0
+        self.m0 = total_mass(structure, backend)
         self.g = ocp.model.params["g"]
         self.dy = ocp.spec.task.jump_height
         self.nact = len(ocp.model.actuated)

@@ -36,10 +36,11 @@ from climbopt.problem.ocp import OCP
 #: Constraint kinds. ``torque`` and per-actuator ``power`` are variable bounds, recorded so that
 #: they are checked and reported like the imposed rows (``rows`` is None for them).
 KINDS = ("dynamics", "continuity", "slack", "power", "torque", "force", "wall", "liftoff",
-         "impact", "touchdown", "stride_time", "final_pose", "final_rest")
+         "impact", "touchdown", "stride_time", "final_pose", "final_rest", "start_pose",
+         "design")
 #: Kinds that belong to a phase change or to the whole stride rather than to one segment.
 TRANSITION_KINDS = ("liftoff", "impact", "touchdown")
-BOUNDARY_KINDS = ("stride_time", "final_pose", "final_rest")
+BOUNDARY_KINDS = ("stride_time", "final_pose", "final_rest", "start_pose", "design")
 
 
 @dataclass(frozen=True)
@@ -174,6 +175,10 @@ class StageStructure:
     n_variables: int = 0
     n_constraints: int = 0
     objective_of: Callable[[Sequence[int]], Any] | None = None
+    #: the NLP's parameter vector p (backend expression) and its design variables
+    #: (climbopt.nlp.design.DesignVars; None without a [design] question)
+    p: Any = None
+    design: Any = None
 
     # -- recording (the assembly) ---------------------------------------------------------------
     def add_variable(self, name: str, handle: Any, size: int, role: str, phase: int,

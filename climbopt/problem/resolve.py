@@ -90,6 +90,8 @@ def resolve(spec: Spec) -> Resolved:
                                 f"contact constraint {cname!r}; it has: "
                                 f"{', '.join(model.contacts)}")
     _check_friction(spec, model)
+    if spec.design is not None:
+        check_design(spec, morph, model)
     ph = spec.phases
     seq = reg.get("phases", ph.name)(ph.options)
     phase_defs = tuple(seq.phases())
@@ -133,6 +135,31 @@ def _damped_model(spec: Spec, morph: Morphology, model: Model) -> Model:
             raise SpecError(f"morphology.damped[{i}]", f"{name!r} is listed twice")
         seen.add(name)
     return Model(morph, spec.morphology.params, spec.morphology.damped)
+
+
+def check_design(spec: Spec, morph: Morphology, model: Model) -> None:
+    """A design question needs the start pose as a function of the parameters: solved from
+    the morphology's declared targets (not a fixed ``morphology.pose`` list, not an analytic
+    ``default_pose``), which the NLP then imposes at its first node; and solvable at each free
+    parameter's bounds (the others at the spec's values)."""
+    from climbopt.mechanics.pose import solve_pose
+
+    pose = spec.morphology.pose
+    if isinstance(pose, tuple):
+        raise SpecError("morphology.pose", "a fixed start pose (a list q) cannot follow free "
+                        "morphology parameters ([design]): give the pose parameters as a table "
+                        "(or none), the start pose is then solved with the parameters in the NLP")
+    if model.sym.decl.pose is None or morph.default_pose(model.params) is not None:
+        raise SpecError("design", f"morphology {model.name!r} gives its start pose in closed "
+                        "form (default_pose) rather than as declared targets (Declaration.pose), "
+                        "which the NLP needs to move the pose with free parameters")
+    for d in spec.design.params:
+        for end, v in (("min", d.min), ("max", d.max)):
+            try:
+                solve_pose(morph, {**model.params, d.name: v}, pose)
+            except ValueError as exc:
+                raise SpecError(f"design.params.{d.name}.{end}", f"at {d.name} = {v:g} "
+                                f"{d.unit}: {exc}") from None
 
 
 def _check_friction(spec: Spec, model: Model) -> None:

@@ -1,9 +1,9 @@
 """The run spec: TOML in, validated frozen dataclasses out (all SI).
 
 Sections: [experiment], [morphology], [task], [limits], [phases], [objective],
-[transcription], [backend], [initial_guess], [sweep]. A missing section takes its defaults, which
-together are the paper's nominal climb. Plugin sections hold ``name`` plus the options the plugin
-declares (its ``Options`` dataclass).
+[transcription], [backend], [initial_guess], [accuracy], [design], [sweep]. A missing section
+takes its defaults, which together are the paper's nominal climb. Plugin sections hold ``name``
+plus the options the plugin declares (its ``Options`` dataclass).
 """
 
 from __future__ import annotations
@@ -19,9 +19,10 @@ from typing import Any, Literal
 
 from climbopt import options as opt
 from climbopt.errors import SpecError
+from climbopt.problem.design import DesignSpec, parse_design
 
 SECTIONS = ("experiment", "morphology", "task", "limits", "phases", "objective",
-            "transcription", "backend", "initial_guess", "accuracy", "sweep")
+            "transcription", "backend", "initial_guess", "accuracy", "sweep", "design")
 
 
 @dataclass(frozen=True)
@@ -166,6 +167,8 @@ class Spec:
     initial_guess: InitialGuessSpec = InitialGuessSpec()
     sweep: dict[str, Any] | None = None
     accuracy: AccuracySpec = AccuracySpec()
+    #: [design]: morphology parameters as decision variables; None: none (climbopt.problem.design)
+    design: DesignSpec | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved spec as plain data (what summary.json and MLflow record)."""
@@ -181,6 +184,9 @@ class Spec:
             d["initial_guess"]["from"] = ig["from_run"]
         if d["sweep"] is None:
             del d["sweep"]
+        d.pop("design")  # absent without a design question: every earlier spec keeps its hash
+        if self.design is not None:
+            d["design"] = self.design.to_dict()
         return d
 
     def hash(self) -> str:
@@ -361,9 +367,11 @@ def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
         raise SpecError("sweep", f"must be a table; got {sweep!r}")
     _check_finite(data)
     accuracy = opt.build(AccuracySpec, _table(data, "accuracy"), "accuracy")
+    design = parse_design(data.get("design"), mcls, morph_spec.params, b_name,
+                          getattr(b_opts, "solver", None))
     return Spec(exp, morph_spec, task, limits, phases, PluginSection(o_name, o_opts),
                 PluginSection(t_name, t_opts), PluginSection(b_name, b_opts), ig, sweep,
-                accuracy)
+                accuracy, design)
 
 
 #: what ``accuracy.mesh = "paper"`` sets, whatever the spec says otherwise: the paper's reading,

@@ -61,7 +61,9 @@ class SegmentCheck:
 
 def check(problem: Problem, sol: Solution, acc: AccuracySpec) -> list[SegmentCheck]:
     """Every segment's figures along its own re-simulated motion."""
-    ocp, model = problem.ocp, problem.model
+    from climbopt.runs.extract import solution_model
+
+    ocp, model = problem.ocp, solution_model(problem.model, sol.summary)
     lim = problem.spec.limits
     out = []
     for mo in segment_motion(model, sol, ocp.phases, acc.samples):

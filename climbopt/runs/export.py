@@ -49,7 +49,9 @@ def load_run(folder) -> tuple[Solution, Any, Any]:
     spec = parse(sol.summary.get("spec", {}))
     r = resolve(spec)
     phases = build_ocp(spec, r.model, r.phase_defs).phases
-    return sol, r.model, phases
+    from climbopt.runs.extract import solution_model
+
+    return sol, solution_model(r.model, sol.summary), phases
 
 
 def table(sol: Solution, model, phases, dense: int | None = None

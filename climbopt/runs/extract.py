@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from climbopt.labels import joint_label
+from climbopt.nlp.design import values_si
 from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import Constraint, StageStructure
 from climbopt.problem.spec import Spec
@@ -36,6 +37,9 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec, build_seconds: f
     work_counting`): how ``cot``, ``work`` and ``work_fraction`` count the work, |tau_i qd_i|
     (eq. 16) or its positive part; ``cot_absolute`` and ``cot_positive`` give both."""
     ocp, m = st.ocp, st.ocp.model
+    design = values_si(st, res)  # [design]: the optimum's parameters, for every figure below
+    if design:
+        m = m.with_params(design)
     nact = len(m.actuated)
     exprs: list[Any] = [ph.h.handle for ph in st.phases]
     for ph in st.phases:
@@ -102,7 +106,7 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec, build_seconds: f
         checked.append(Checked(c, v * fac, c.lb * fac, c.ub * fac, viol))
     q_arr, qd_arr, tau_arr = np.array(Q), np.array(QD), np.array(TAU)
     lam = node_forces(st, q_arr, qd_arr, np.array(PH), np.array(t), tau_arr, np.array(TSEG),
-                      np.array(SEGPH))
+                      np.array(SEGPH), m)
     positive = work_counting == "positive"
     by_phase = work_pos if positive else work_abs
     work = total_pos if positive else total_abs
@@ -137,11 +141,14 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec, build_seconds: f
         "iterations": res.iterations, "build_seconds": build_seconds,
         "solve_seconds": res.solve_seconds, "n_variables": res.n_variables,
         "n_constraints": res.n_constraints, "max_violation": max_violation,
-        "final_pose_error": float(np.abs(Q[-1] - ocp.q_end).max()),
+        "final_pose_error": float(np.abs(Q[-1] - (Q[0] + ocp.q_end - ocp.q_start) if design
+                                         else Q[-1] - ocp.q_end).max()),
         "phases": [{"name": ph.name, "contacts": list(ph.contacts), "duration": d}
                    for ph, d in zip(ocp.phases, durations)],
         "liftoff_forces": liftoff_forces(ocp, lam, np.array(PH)),
     }
+    if design:  # SI, with the bounds the spec gave (MLflow: design.l_tail, ...)
+        summary.update(design=design, **design_bounds(spec))
     arrays = {
         "schema_version": np.array(SCHEMA_VERSION), "coordinates": np.array(m.coordinates),
         "actuated": np.array(m.actuated), "t": np.array(t), "q": q_arr, "qd": qd_arr,
@@ -169,10 +176,25 @@ def liftoff_forces(ocp, lam: np.ndarray, ph: np.ndarray) -> dict[str, float]:
     return {}
 
 
-def node_forces(st: StageStructure, q, qd, ph, t, tau, t_seg, seg_phase) -> np.ndarray:
+def design_bounds(spec: Spec) -> dict[str, dict[str, float]]:
+    """``design_min`` and ``design_max``: the bounds of each design variable (SI)."""
+    ps = spec.design.params if spec.design is not None else ()
+    return {"design_min": {d.name: d.min for d in ps}, "design_max": {d.name: d.max for d in ps}}
+
+
+def solution_model(model, summary: dict[str, Any]):
+    """The model a solution's motion belongs to: ``model`` at the summary's design values
+    (a [design] optimum), else ``model`` itself."""
+    design = summary.get("design")
+    return model.with_params(design) if design else model
+
+
+def node_forces(st: StageStructure, q, qd, ph, t, tau, t_seg, seg_phase,
+                m=None) -> np.ndarray:
     """lam at the nodes from eq. 10, with the torque of the segment the node starts (or, for a
-    phase's last node, ends); NaN where a constraint is inactive."""
-    m = st.ocp.model
+    phase's last node, ends); NaN where a constraint is inactive. ``m``: the model (default
+    the OCP's; a design optimum's, climbopt.nlp.design)."""
+    m = st.ocp.model if m is None else m
     lam = np.full((len(t), len(m.contacts)), np.nan)
     for i in range(len(t)):
         phase = st.ocp.phases[ph[i]]

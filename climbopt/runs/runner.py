@@ -291,10 +291,11 @@ def _announce(stage: str) -> None:
 
 def _verify_and_save(problem, sol: Solution, folder: Path, figures: bool, check,
                      begin=_announce, sensitivity: bool = True) -> None:
+    from climbopt.runs.extract import solution_model
     from climbopt.runs.files import atomic, write_json
     from climbopt.runs.verify import resimulate
 
-    model, phases = problem.model, problem.ocp.phases
+    model, phases = solution_model(problem.model, sol.summary), problem.ocp.phases
     begin("resimulate")
     ver = resimulate(model, sol, phases, ocp=problem.ocp)
     check()  # CVODES swallows an interrupt: the re-simulation's numbers are then garbage

@@ -76,10 +76,12 @@ def _set_pose(name: str, defaults: dict[str, float]) -> Callable[[Spec, float], 
 def parameters(spec: Spec, model) -> list[Parameter]:
     """What a run's sensitivities are taken to: every morphology parameter, the start pose's
     parameters (when the pose is solved from them), torque_max, power_max, the jump height and
-    the stride time (when it is given, not chosen)."""
+    the stride time (when it is given, not chosen). A design variable ([design]) is chosen,
+    not given: it is left out (its dJ*/dp is 0 at an interior optimum)."""
     morph = model.morph
+    free = set(spec.design.names) if spec.design is not None else set()
     out = [Parameter(f"params.{k}", model.params[k], morph.params[k].unit, _set_param(k))
-           for k in morph.params]
+           for k in morph.params if k not in free]
     pose_params = getattr(morph, "pose_params", None) or {}
     if not isinstance(spec.morphology.pose, tuple):
         defaults = {k: float(p.value) for k, p in pose_params.items()}
@@ -136,6 +138,9 @@ def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any
                     "not evaluate its Lagrangian", seconds=time.perf_counter() - t0)
         return {"sensitivity": meta}
     d: dict[str, float] = {}
+    for name in (problem.spec.design.names if problem.spec.design is not None else ()):
+        meta["skipped"][f"params.{name}"] = ("a design variable, chosen by the optimiser "
+                                             "([design]): dJ*/dp = 0 at an interior optimum")
     for par in parameters(problem.spec, problem.model):
         h = step(par)
         try:
