@@ -53,6 +53,9 @@ def parameters(asm) -> Any:
     units = tuple(ocp.model.morph.params[n].unit for n in spec.names)
     lb = [ocp.units.to_internal(d.min, u) for d, u in zip(spec.params, units)]
     ub = [ocp.units.to_internal(d.max, u) for d, u in zip(spec.params, units)]
+    # the NLP's first variables (x[0:n]): a warm start across design questions relies on it
+    # (climbopt.nlp.guess.design_x)
+    assert asm.st.n_variables == 0, "the design variables come first"
     v = backend.variable("design", len(index), lb, ub, ocp.p[list(index)], tag="design")
     asm.st.add_variable("design", v, len(index), "design", 0, 0.0, None)
     asm.st.design = DesignVars(v, spec.names, units, index)

@@ -79,14 +79,36 @@ def apply_guess(strategy: str, st: StageStructure, backend) -> None:
             backend.set_initial(v.handle, ocp.dt / total)
 
 
+def design_x(x: np.ndarray, summary: dict, st: StageStructure) -> np.ndarray:
+    """A saved NLP x for this NLP where the two differ in their design variables ([design],
+    climbopt.nlp.design, declared first: x[0:n]): the saved block dropped, this NLP's put in,
+    at the saved values where it chose the same parameters, else at the spec's. Multipliers do
+    not carry over (the design question adds its own rows)."""
+    chosen = summary.get("design") or {}
+    rest = np.asarray(x, float)[len(chosen):]
+    if st.design is None:
+        return rest
+    ocp = st.ocp
+    head = [ocp.units.to_internal(chosen[n], u) if n in chosen else float(ocp.p[i])
+            for n, u, i in zip(st.design.names, st.design.units, st.design.index)]
+    return np.concatenate([head, rest])
+
+
 def warm_start_from(sol, problem) -> dict | None:
     """A warm start from a saved solution: the NLP vectors, multipliers included, where the
-    NLPs match in size; otherwise the saved nodes interpolated onto this mesh (per phase, by the
+    NLPs match in size (x alone where they differ only in their design variables:
+    :func:`design_x`); otherwise the saved nodes interpolated onto this mesh (per phase, by the
     fraction of the phase's duration) as the initial guess."""
     a = sol.arrays
     backend, st, ocp = problem.backend, problem.structure, problem.ocp
-    if "nlp_x" in a and a["nlp_x"].size == st.n_variables:
+    saved = list(sol.summary.get("design") or {})
+    same = saved == list(st.design.names if st.design is not None else ())
+    if "nlp_x" in a and a["nlp_x"].size == st.n_variables and same:
         return {"x": a["nlp_x"], "lam_x": a.get("nlp_lam_x"), "lam_g": a.get("nlp_lam_g")}
+    if "nlp_x" in a and not same:  # a design question asked in one run, not the other
+        x = design_x(a["nlp_x"], sol.summary, st)
+        if x.size == st.n_variables:
+            return {"x": x}
     t, q, qd, ph = a["t"], a["q"], a["qd"], a["phase"]
     tau, seg_ph = a["tau"], a["seg_phase"]
     for v in st.variables:

@@ -40,7 +40,10 @@ KINDS = ("dynamics", "continuity", "slack", "power", "torque", "force", "wall", 
          "design")
 #: Kinds that belong to a phase change or to the whole stride rather than to one segment.
 TRANSITION_KINDS = ("liftoff", "impact", "touchdown")
-BOUNDARY_KINDS = ("stride_time", "final_pose", "final_rest", "start_pose", "design")
+BOUNDARY_KINDS = ("stride_time", "final_pose", "final_rest")
+#: Kinds only a design question adds (climbopt.nlp.design): the start pose's residual rows at
+#: the first node and the fixed total mass; like the boundary kinds, of the whole stride.
+DESIGN_KINDS = ("start_pose", "design")
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from typing import Any, Literal
 from climbopt import options as opt
 from climbopt.errors import SpecError
 from climbopt.problem.design import DesignSpec, parse_design
+from climbopt.problem.names import NAME_MAX, check_experiment_name  # noqa: F401 (re-exported)
 
 SECTIONS = ("experiment", "morphology", "task", "limits", "phases", "objective",
             "transcription", "backend", "initial_guess", "accuracy", "sweep", "design")
@@ -199,29 +200,6 @@ class Spec:
     def segments_per_phase(self, n_phases: int) -> tuple[int, ...]:
         s = self.phases.segments
         return (s,) * n_phases if isinstance(s, int) else tuple(s)
-
-
-NAME_MAX = 100
-_NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._-+= ")
-
-
-def check_experiment_name(name: str) -> str:
-    """An experiment name is a folder name under runs/out/ and an MLflow experiment: 1-100
-    letters, digits, spaces and ``. _ - + =``, not starting with a dot or a space, no
-    separator, no ``..``."""
-    if not name or not name.strip():
-        raise SpecError("experiment.name", "must not be empty")
-    if len(name) > NAME_MAX:
-        raise SpecError("experiment.name", f"must be at most {NAME_MAX} characters; got "
-                        f"{len(name)}")
-    bad = sorted({c for c in name if c not in _NAME_CHARS})
-    if bad:
-        raise SpecError("experiment.name", f"holds {', '.join(map(repr, bad))}; allowed: "
-                        "letters, digits, spaces and . _ - + = (no path separators)")
-    if name[0] in ". " or name[-1] == " " or ".." in name:
-        raise SpecError("experiment.name", f"must not start with a dot or a space, end with a "
-                        f"space or hold '..'; got {name!r}")
-    return name
 
 
 # -- loading -----------------------------------------------------------------------------------

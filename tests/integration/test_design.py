@@ -9,6 +9,7 @@ import pytest
 
 from climbopt.console import design_lines
 from climbopt.errors import SpecError
+from climbopt.nlp.stages import BOUNDARY_KINDS, DESIGN_KINDS
 from climbopt.problem.resolve import load_spec
 from climbopt.runs.extract import solution_model
 from climbopt.runs.problem import Problem
@@ -148,3 +149,51 @@ def test_mass_fractions_under_a_fixed_total_mass():
     assert free["potential_energy"] < base["potential_energy"] * (1 - 1e-3)  # lighter
     # (the objective counts the work through the slacks of eq. 17: equal to ~1e-6)
     assert free["objective"] == pytest.approx(free["cot"], rel=1e-5)
+
+
+def test_what_a_design_question_adds_to_the_nlp():
+    """One bounded variable per free parameter (role ``design``, internal units), the start
+    pose's residual rows at the first node (free now), the total-mass row with fixed_mass."""
+    st = Problem(load_spec(NOMINAL, SMALL)).structure
+    plain = {c.kind for c in st.constraints if c.stage is None}
+    assert plain == set(BOUNDARY_KINDS) and st.design is None
+    problem = Problem(load_spec(NOMINAL, SMALL + [
+        "design.params={m_leg={min=5e-4,max=1.5e-3},m_tail={min=2e-4,max=1e-3}}",
+        "design.fixed_mass=true"]))
+    st = problem.structure
+    assert {c.kind for c in st.constraints if c.stage is None} == plain | set(DESIGN_KINDS)
+    assert [v.role for v in st.variables].count("design") == 1
+    assert st.design.names == ("m_leg", "m_tail") and st.design.units == ("kg", "kg")
+    flat = problem.backend.nlp()
+    v = next(v for v in st.variables if v.role == "design")
+    kg = problem.ocp.f("kg")
+    np.testing.assert_allclose(flat.lbx[v.offset:v.offset + 2] * kg, [5e-4, 2e-4])
+    np.testing.assert_allclose(flat.ubx[v.offset:v.offset + 2] * kg, [1.5e-3, 1e-3])
+    np.testing.assert_allclose(flat.x0[v.offset:v.offset + 2] * kg, [9.1e-4, 4.55e-4])
+    q0 = next(v for v in st.variables if v.role == "q")  # the first node's q: not fixed
+    assert np.all(flat.lbx[q0.offset:q0.offset + q0.size]
+                  < flat.ubx[q0.offset:q0.offset + q0.size])
+    rows = next(c for c in st.constraints if c.kind == "start_pose")
+    assert rows.units == ("m", "m", "rad", "m", "m", "m")  # body x, y, pitch; foot; tail tip
+
+
+def test_a_warm_start_across_a_design_question():
+    """A fixed-parameter NLP at the chosen value, warm-started from the design run's x (the
+    design block dropped), is at its optimum already; and back, the design NLP from the fixed
+    run's x."""
+    from climbopt.nlp.guess import warm_start_from
+
+    sets = [f"design.params={{l_tail={{min={TAIL_GRID[0]},max={TAIL_GRID[-1]}}}}}"]
+    free_problem, free = _solve(*sets)
+    chosen = free.summary["design"]["l_tail"]
+    fixed_problem = Problem(load_spec(NOMINAL, SMALL + [f"morphology.params.l_tail={chosen!r}"]))
+    ws = warm_start_from(free, fixed_problem)
+    assert set(ws) == {"x"} and ws["x"].size == free.arrays["nlp_x"].size - 1
+    fixed = fixed_problem.solve(warm_start=ws)
+    s = fixed.summary
+    assert s["cot"] == pytest.approx(free.summary["cot"], rel=1e-6)
+    assert s["iterations"] < free.summary["iterations"]
+    back = warm_start_from(fixed, free_problem)
+    assert set(back) == {"x"} and np.array_equal(back["x"][1:], fixed.arrays["nlp_x"])
+    # the fixed run chose nothing: the design variable starts at the spec's value, as cold
+    assert back["x"][0] * free_problem.ocp.f("m") == pytest.approx(0.04, rel=1e-12)
