@@ -57,6 +57,13 @@ def _spread(ys: list[float], gap: float) -> list[float]:
     return out
 
 
+def _design_value(name: str, value: float, model: Model) -> str:
+    """A design variable's chosen value for a title: lengths in mm, masses in g, else SI."""
+    unit = model.morph.params[name].unit
+    scale, shown = {"m": (1e3, "mm"), "kg": (1e3, "g")}.get(unit, (1.0, unit))
+    return f"{value * scale:.4g} {shown}"
+
+
 def stick_figure(model: Model, sol: Solution, path: Path, every: int = 3,
                  phases=None) -> Path:
     """The stride: faint stick figures every ``every`` nodes, five labelled poses (start,
@@ -121,8 +128,10 @@ def stick_figure(model: Model, sol: Solution, path: Path, every: int = 3,
     ax.set_aspect("equal")
     ax.legend(loc="lower right", fontsize=8)
     cot = sol.summary.get("cot", np.nan)
+    chosen = "".join(f", {k} = {_design_value(k, v, model)}"  # [design]: what was chosen
+                     for k, v in (sol.summary.get("design") or {}).items())
     ax.set_title(f"{model.name}: one stride ({sol.summary.get('status', '')}, "
-                 f"CoT {cot:.2f})" if isinstance(cot, (int, float)) else model.name,
+                 f"CoT {cot:.2f}{chosen})" if isinstance(cot, (int, float)) else model.name,
                  fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=150)
