@@ -1,9 +1,9 @@
 """The run spec: TOML in, validated frozen dataclasses out (all SI).
 
 Sections: [experiment], [morphology], [task], [limits], [phases], [objective],
-[transcription], [backend], [initial_guess], [sweep]. A missing section takes its defaults, which
-together are the paper's nominal climb. Plugin sections hold ``name`` plus the options the plugin
-declares (its ``Options`` dataclass).
+[transcription], [backend], [initial_guess], [accuracy], [design], [sweep]. A missing section
+takes its defaults, which together are the paper's nominal climb. Plugin sections hold ``name``
+plus the options the plugin declares (its ``Options`` dataclass).
 """
 
 from __future__ import annotations
@@ -19,9 +19,11 @@ from typing import Any, Literal
 
 from climbopt import options as opt
 from climbopt.errors import SpecError
+from climbopt.problem.design import DesignSpec, parse_design
+from climbopt.problem.names import NAME_MAX, check_experiment_name  # noqa: F401 (re-exported)
 
 SECTIONS = ("experiment", "morphology", "task", "limits", "phases", "objective",
-            "transcription", "backend", "initial_guess", "accuracy", "sweep")
+            "transcription", "backend", "initial_guess", "accuracy", "sweep", "design")
 
 
 @dataclass(frozen=True)
@@ -166,6 +168,8 @@ class Spec:
     initial_guess: InitialGuessSpec = InitialGuessSpec()
     sweep: dict[str, Any] | None = None
     accuracy: AccuracySpec = AccuracySpec()
+    #: [design]: morphology parameters as decision variables; None: none (climbopt.problem.design)
+    design: DesignSpec | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved spec as plain data (what summary.json and MLflow record)."""
@@ -181,6 +185,9 @@ class Spec:
             d["initial_guess"]["from"] = ig["from_run"]
         if d["sweep"] is None:
             del d["sweep"]
+        d.pop("design")  # absent without a design question: every earlier spec keeps its hash
+        if self.design is not None:
+            d["design"] = self.design.to_dict()
         return d
 
     def hash(self) -> str:
@@ -193,29 +200,6 @@ class Spec:
     def segments_per_phase(self, n_phases: int) -> tuple[int, ...]:
         s = self.phases.segments
         return (s,) * n_phases if isinstance(s, int) else tuple(s)
-
-
-NAME_MAX = 100
-_NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._-+= ")
-
-
-def check_experiment_name(name: str) -> str:
-    """An experiment name is a folder name under runs/out/ and an MLflow experiment: 1-100
-    letters, digits, spaces and ``. _ - + =``, not starting with a dot or a space, no
-    separator, no ``..``."""
-    if not name or not name.strip():
-        raise SpecError("experiment.name", "must not be empty")
-    if len(name) > NAME_MAX:
-        raise SpecError("experiment.name", f"must be at most {NAME_MAX} characters; got "
-                        f"{len(name)}")
-    bad = sorted({c for c in name if c not in _NAME_CHARS})
-    if bad:
-        raise SpecError("experiment.name", f"holds {', '.join(map(repr, bad))}; allowed: "
-                        "letters, digits, spaces and . _ - + = (no path separators)")
-    if name[0] in ". " or name[-1] == " " or ".." in name:
-        raise SpecError("experiment.name", f"must not start with a dot or a space, end with a "
-                        f"space or hold '..'; got {name!r}")
-    return name
 
 
 # -- loading -----------------------------------------------------------------------------------
@@ -361,9 +345,11 @@ def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
         raise SpecError("sweep", f"must be a table; got {sweep!r}")
     _check_finite(data)
     accuracy = opt.build(AccuracySpec, _table(data, "accuracy"), "accuracy")
+    design = parse_design(data.get("design"), mcls, morph_spec.params, b_name,
+                          getattr(b_opts, "solver", None))
     return Spec(exp, morph_spec, task, limits, phases, PluginSection(o_name, o_opts),
                 PluginSection(t_name, t_opts), PluginSection(b_name, b_opts), ig, sweep,
-                accuracy)
+                accuracy, design)
 
 
 #: what ``accuracy.mesh = "paper"`` sets, whatever the spec says otherwise: the paper's reading,
