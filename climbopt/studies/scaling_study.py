@@ -30,7 +30,8 @@ from climbopt.errors import SpecError
 from climbopt.studies import scaling
 from climbopt.studies.claims import read_file
 
-KEYS = ("version", "spec", "law", "experiment", "set", "stride_time_range", "species")
+KEYS = ("version", "spec", "law", "experiment", "set", "stride_time_range", "species",
+        "measured")
 COLUMNS = ("species", "mass_kg", "scale", "status", "certified", "cot", "stride_time",
            "stride_time_at_bound", "stride_time_min", "stride_time_max", "velocity",
            "jump_height", "ballistic_velocity", "ballistic_ratio", "torque_max", "power_max",
@@ -46,6 +47,9 @@ class ScalingStudy:
     set: tuple[str, ...]
     stride_time_range: tuple[float, float]
     species: dict[str, float]
+    #: jumps measured on birds, plotted beside the model: name -> mass (kg), jump height (m),
+    #: jump time (s) and where the numbers come from
+    measured: tuple[dict[str, Any], ...] = ()
 
 
 def load(path, law: str | None = None) -> ScalingStudy:
@@ -82,7 +86,29 @@ def load(path, law: str | None = None) -> ScalingStudy:
     return ScalingStudy(str(p), str(spec), scaling.law(law or d.get("law", "dynamic")),
                         str(d.get("experiment", "scaling")), tuple(sets),
                         (float(rng[0]), float(rng[1])),
-                        {str(k): float(v) for k, v in species.items()})
+                        {str(k): float(v) for k, v in species.items()},
+                        _measured(d.get("measured", {})))
+
+
+def _measured(table: Any) -> tuple[dict[str, Any], ...]:
+    if not isinstance(table, dict):
+        raise SpecError("measured", "must be a table of name = { mass, jump_height, "
+                        "jump_time, source }")
+    out = []
+    for name, m in table.items():
+        where = f"measured.{name}"
+        if not isinstance(m, dict) or set(m) - {"mass", "jump_height", "jump_time", "source"}:
+            raise SpecError(where, "must be { mass = kg, jump_height = m, jump_time = s, "
+                            "source = \"...\" }")
+        for k in ("mass", "jump_height", "jump_time"):
+            v = m.get(k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                    math.isfinite(v) and v > 0):
+                raise SpecError(f"{where}.{k}", f"must be a number > 0; got {v!r}")
+        out.append({"species": str(name), "mass_kg": float(m["mass"]),
+                    "velocity": m["jump_height"] / m["jump_time"], "synthetic": False,
+                    "source": str(m.get("source", ""))})
+    return tuple(out)
 
 
 def plan(study: ScalingStudy, overrides=()):
@@ -171,7 +197,7 @@ def run(study: ScalingStudy, out: Path, jobs: int | None = None, track: bool = T
     from climbopt.studies.sweep import check_sweep_out, exit_code, run_sweep
 
     pl, m_ref = plan(study, overrides)
-    measured = birds(birds_csv)  # bad input before anything runs
+    measured = [*study.measured, *birds(birds_csv)]  # bad input before anything runs
     out = check_sweep_out(out, resume)
     print(f"scale: {len(pl.points)} sizes, law {study.law.name!r}, reference mass "
           f"{m_ref * 1e3:.4g} g", file=sys.stderr, flush=True)

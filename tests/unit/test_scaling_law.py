@@ -84,6 +84,8 @@ def test_unknown_units_and_laws_are_named():
     ('spec = "../nominal.toml"\nstride_time_range = [1.5, 2]\n[species]\nx = 0.01\n',
      "stride_time_range"),
     ('spec = "../nominal.toml"\ncolour = 1\n[species]\nx = 0.01\n', "colour"),
+    ('spec = "../nominal.toml"\n[species]\nx = 0.01\n[measured.b]\nmass = 0.01\n'
+     'jump_height = 0.05\njump_time = 0\n', "measured.b.jump_time"),
 ])
 def test_bad_scaling_files_name_their_key(tmp_path, text, field):
     import shutil
@@ -99,3 +101,5 @@ def test_bad_scaling_files_name_their_key(tmp_path, text, field):
 def test_the_shipped_scaling_file_loads():
     study = load("runs/scaling/species.toml")
     assert study.law.name == "muscle_stress" and len(study.species) == 5
+    (norberg,) = study.measured  # the paper's nominal stride: 66 mm in 0.1375 s
+    assert norberg["velocity"] == pytest.approx(0.066 / 0.1375)
