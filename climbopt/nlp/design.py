@@ -14,7 +14,8 @@ of the NLP:
 * the end pose: q0 raised by the jump height, an expression of q0 (the touchdown targets and
   the final rest use it);
 * the total mass: with ``fixed_mass`` held at the spec's by a row; otherwise the CoT's
-  m0 is an expression of p (:func:`total_mass`).
+  m0 is an expression of p (:func:`total_mass`);
+* ``constraints``: one linear row each, min <= sum_j c_j p_j <= max, in the row's unit.
 """
 
 from __future__ import annotations
@@ -69,6 +70,12 @@ def parameters(asm) -> Any:
         m0 = float(np.asarray(mass(ocp.p)).item())
         asm.impose(backend.apply(mass, p) - m0, 1, "design/fixed_mass", "design", "all", ["kg"],
                    None)
+    for i, row in enumerate(spec.constraints):
+        # in the row's unit, internal: sum_j c_j v_j with v_j = p_j / f(unit)
+        f = ocp.f(row.unit)
+        expr = sum(c * v[spec.names.index(n)] for n, c in row.terms)
+        asm.impose(expr, 1, f"design/constraints[{i}]", "design", "all", [row.unit], None,
+                   row.min / f, row.max / f)
     return p
 
 

@@ -4,6 +4,8 @@
     [design]
     params = { l_tail = { min = 0.02, max = 0.08 } }   # m; the initial guess: the spec's value
     fixed_mass = false   # true: the total mass held at the spec's, e.g. for free mass fractions
+    # linear rows between free parameters of one unit: min <= sum coef * param <= max (SI)
+    constraints = [{ terms = { l_leg1 = 1.0, l_leg2 = 1.0 }, max = 0.024 }]
 
 Each listed parameter of the morphology becomes one bounded NLP variable that replaces its entry
 of the parameter vector p the dynamics, limits, wall clearance, impact and start pose take
@@ -38,12 +40,31 @@ class DesignParam:
 
 
 @dataclass(frozen=True)
+class DesignConstraint:
+    """One linear row between free parameters of one unit: min <= sum_j coef_j p_j <= max
+    (SI, the parameters' unit; min == max an equality, an infinite side absent)."""
+
+    terms: tuple[tuple[str, float], ...]
+    min: float = -math.inf
+    max: float = math.inf
+    unit: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"terms": dict(self.terms)}
+        out.update({k: getattr(self, k) for k in ("min", "max")
+                    if math.isfinite(getattr(self, k))})
+        return out
+
+
+@dataclass(frozen=True)
 class DesignSpec:
-    """[design]: the free parameters, in the order the spec lists them, and whether the total
-    mass is held at the spec's (``fixed_mass``)."""
+    """[design]: the free parameters, in the order the spec lists them, whether the total
+    mass is held at the spec's (``fixed_mass``), and linear rows between the parameters
+    (``constraints``)."""
 
     params: tuple[DesignParam, ...] = ()
     fixed_mass: bool = False
+    constraints: tuple[DesignConstraint, ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -55,8 +76,12 @@ class DesignSpec:
 
     def to_dict(self) -> dict[str, Any]:
         """The TOML spelling (what ``Spec.to_dict`` records and :func:`parse_design` reads)."""
-        return {"params": {d.name: {"min": d.min, "max": d.max} for d in self.params},
-                "fixed_mass": self.fixed_mass}
+        out: dict[str, Any] = {"params": {d.name: {"min": d.min, "max": d.max}
+                                          for d in self.params},
+                               "fixed_mass": self.fixed_mass}
+        if self.constraints:  # absent when there are none: earlier specs keep their hash
+            out["constraints"] = [c.to_dict() for c in self.constraints]
+        return out
 
 
 def _number(v: Any, field: str, unit: str) -> float:
@@ -76,8 +101,9 @@ def parse_design(table: Any, mcls: type, given: dict[str, float], backend: str,
     if not isinstance(table, dict):
         raise SpecError("design", f"must be a table ([design]); got {table!r}")
     for key in table:
-        if key not in ("params", "fixed_mass"):
-            raise SpecError(f"design.{key}", "unknown key; allowed here: params, fixed_mass")
+        if key not in ("params", "fixed_mass", "constraints"):
+            raise SpecError(f"design.{key}", "unknown key; allowed here: params, fixed_mass, "
+                            "constraints")
     raw = table.get("params", {})
     if not isinstance(raw, dict):
         raise SpecError("design.params", f"must be a table of {{ min, max }} tables; got {raw!r}")
@@ -85,6 +111,9 @@ def parse_design(table: Any, mcls: type, given: dict[str, float], backend: str,
     if not isinstance(fixed, bool):
         raise SpecError("design.fixed_mass", f"must be true or false; got {fixed!r}")
     if not raw:
+        if table.get("constraints"):
+            raise SpecError("design.constraints", "rows between free parameters: list them "
+                            "in design.params")
         if fixed:
             raise SpecError("design.fixed_mass", "holds the total mass while masses are free: "
                             "list at least two mass parameters in design.params")
@@ -124,4 +153,52 @@ def parse_design(table: Any, mcls: type, given: dict[str, float], backend: str,
         allowed = ", ".join(f"{b} (solver {', '.join(s)})" for b, s in BACKENDS.items())
         raise SpecError("design", f"design variables run on backend {allowed} only; got "
                         f"{backend!r}" + (f" with solver {solver!r}" if solver else ""))
-    return DesignSpec(tuple(out), fixed)
+    rows = parse_constraints(table.get("constraints", []), out)
+    return DesignSpec(tuple(out), fixed, rows)
+
+
+def parse_constraints(raw: Any, params: list[DesignParam]) -> tuple[DesignConstraint, ...]:
+    """``design.constraints``: a list of { terms = { name = coef, ... }, min, max } over the
+    free parameters, each row's parameters of one unit, feasible within their bounds."""
+    if not isinstance(raw, list):
+        raise SpecError("design.constraints", "must be a list of { terms = { NAME = coef }, "
+                        f"min = ..., max = ... }} tables; got {raw!r}")
+    free = {d.name: d for d in params}
+    rows = []
+    for i, row in enumerate(raw):
+        field = f"design.constraints[{i}]"
+        if not isinstance(row, dict) or set(row) - {"terms", "min", "max"}:
+            raise SpecError(field, "must be a table with keys terms, min, max; got "
+                            f"{row!r}")
+        terms = row.get("terms")
+        if not isinstance(terms, dict) or not terms:
+            raise SpecError(f"{field}.terms", "must be a non-empty table { NAME = coef } of "
+                            f"free parameters; got {terms!r}")
+        pairs = []
+        for name, c in terms.items():
+            if name not in free:
+                raise SpecError(f"{field}.terms.{name}", "not a free parameter; free here: "
+                                f"{', '.join(free)}")
+            c = _number(c, f"{field}.terms.{name}", "dimensionless coefficient")
+            if c == 0.0:
+                raise SpecError(f"{field}.terms.{name}", "coefficient must be non-zero")
+            pairs.append((name, c))
+        units = {free[n].unit for n, _ in pairs}
+        if len(units) > 1:
+            raise SpecError(f"{field}.terms", "one row sums parameters of one unit; got "
+                            f"{', '.join(f'{n} ({free[n].unit})' for n, _ in pairs)}")
+        unit = units.pop()
+        if "min" not in row and "max" not in row:
+            raise SpecError(field, f"needs min, max or both ({unit})")
+        lo = _number(row["min"], f"{field}.min", unit) if "min" in row else -math.inf
+        hi = _number(row["max"], f"{field}.max", unit) if "max" in row else math.inf
+        if lo > hi:
+            raise SpecError(f"{field}.max", f"must be >= min = {lo:g} {unit}; got {hi:g}")
+        reach = (sum(min(c * free[n].min, c * free[n].max) for n, c in pairs),
+                 sum(max(c * free[n].min, c * free[n].max) for n, c in pairs))
+        if reach[0] > hi or reach[1] < lo:
+            raise SpecError(field, f"cannot hold within the parameters' bounds: the sum "
+                            f"ranges over [{reach[0]:g}, {reach[1]:g}] {unit}, the row asks "
+                            f"[{lo:g}, {hi:g}]")
+        rows.append(DesignConstraint(tuple(pairs), lo, hi, unit))
+    return tuple(rows)

@@ -30,6 +30,8 @@ HASHES = {"nominal": "88c7881af46c06d5", "damping": "b38f2a23212031ca",
           "jump_height_undamped": "2edf27e6d37501fe", "mesh": "ae567e9c988c9414",
           "no_tail": "319293d7e4d89f33", "torque2": "060945e19047a869"}
 SMALL_HASH = "0ca12734bd3d2265"
+TAIL = f"design.params={{l_tail={{min={TAIL_GRID[0]},max={TAIL_GRID[-1]}}}}}"
+MASSES = "design.params={m_leg={min=5e-4,max=1.5e-3},m_tail={min=2e-4,max=1e-3}}"
 
 
 @pytest.mark.parametrize("name", sorted(HASHES))
@@ -69,6 +71,23 @@ def test_an_empty_design_table_is_no_design_question():
     (["design.params={l_tail={min=0.02,max=0.08}}",
       "morphology.pose=[0.015, 0, 0, -0.59, -1.318, -0.384]"], "morphology.pose"),
     (["design.params={l_tail={min=0.02,max=0.08}}", 'backend.solver="fatrop"'], "design"),
+    # linear rows between the free parameters
+    (["design.constraints=[{terms={l_tail=1.0},max=0.06}]"], "design.constraints"),
+    ([TAIL, "design.constraints={terms={l_tail=1.0}}"], "design.constraints"),
+    ([TAIL, "design.constraints=[{terms={l_leg=1.0},max=0.06}]"],
+     "design.constraints[0].terms.l_leg"),
+    ([TAIL, "design.constraints=[{terms={l_tail=0.0},max=0.06}]"],
+     "design.constraints[0].terms.l_tail"),
+    ([TAIL, "design.constraints=[{terms={},max=0.06}]"], "design.constraints[0].terms"),
+    ([TAIL, "design.constraints=[{terms={l_tail=1.0}}]"], "design.constraints[0]"),
+    ([TAIL, "design.constraints=[{terms={l_tail=1.0},max=0.06,size=1}]"],
+     "design.constraints[0]"),
+    ([TAIL, "design.constraints=[{terms={l_tail=1.0},min=0.07,max=0.06}]"],
+     "design.constraints[0].max"),
+    ([TAIL, "design.constraints=[{terms={l_tail=1.0},max=0.01}]"], "design.constraints[0]"),
+    (["design.params={l_tail={min=0.02,max=0.08},m_tail={min=2e-4,max=1e-3}}",
+      "design.constraints=[{terms={l_tail=1.0,m_tail=1.0},max=0.06}]"],
+     "design.constraints[0].terms"),
 ])
 def test_bad_design_input_names_its_field(sets, field):
     with pytest.raises(SpecError) as ei:
@@ -149,6 +168,35 @@ def test_mass_fractions_under_a_fixed_total_mass():
     assert free["potential_energy"] < base["potential_energy"] * (1 - 1e-3)  # lighter
     # (the objective counts the work through the slacks of eq. 17: equal to ~1e-6)
     assert free["objective"] == pytest.approx(free["cot"], rel=1e-5)
+
+
+def test_a_linear_row_between_masses_is_the_fixed_total_mass():
+    """With the body's mass fixed, the row 2 m_leg + m_tail = the spec's sum holds the total
+    mass as ``fixed_mass`` does: the same optimum; the row is recorded in the spec."""
+    held = _solve(MASSES, "design.fixed_mass=true")[1].summary
+    total = 2 * 9.1e-4 + 4.55e-4
+    problem, sol = _solve(MASSES, "design.constraints=[{terms={m_leg=2.0,m_tail=1.0},"
+                                  f"min={total!r},max={total!r}}}]")
+    s = sol.summary
+    assert s["status"] == "optimal" and held["status"] == "optimal"
+    assert 2 * s["design"]["m_leg"] + s["design"]["m_tail"] == pytest.approx(total, rel=1e-7)
+    assert s["cot"] == pytest.approx(held["cot"], rel=1e-5)
+    for k in ("m_leg", "m_tail"):
+        assert s["design"][k] == pytest.approx(held["design"][k], rel=1e-4)
+    assert problem.spec.to_dict()["design"]["constraints"] == [
+        {"terms": {"m_leg": 2.0, "m_tail": 1.0}, "min": total, "max": total}]
+    rows = [c for c in problem.structure.constraints if c.tag == "design/constraints[0]"]
+    assert len(rows) == 1 and rows[0].kind == "design" and rows[0].units == ("kg",)
+
+
+def test_an_inequality_row_bounds_the_free_tail():
+    """The tail's CoT falls with its length up to the box's 80 mm (above): the row
+    l_tail <= 60 mm binds instead, and the optimum is the fixed 60 mm tail's."""
+    s = _solve(TAIL, "design.constraints=[{terms={l_tail=1.0},max=0.06}]")[1].summary
+    fixed = _solve("morphology.params.l_tail=0.06")[1].summary
+    assert s["status"] == "optimal"
+    assert s["design"]["l_tail"] == pytest.approx(0.06, abs=1e-7)
+    assert s["cot"] == pytest.approx(fixed["cot"], rel=1e-6)
 
 
 def test_what_a_design_question_adds_to_the_nlp():
