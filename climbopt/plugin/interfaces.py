@@ -204,6 +204,16 @@ class Backend(ABC):
         another size; the default raises NotImplementedError (no sensitivities)."""
         raise NotImplementedError(f"backend {self.name!r} does not evaluate its Lagrangian")
 
+    def kkt_parts(self, x: np.ndarray, lam_g: np.ndarray, expr: Any = None,
+                  second: bool = True) -> dict[str, Any]:
+        """The NLP's KKT parts at a point, for the solution's parametric sensitivity dx*/dp
+        (:mod:`climbopt.runs.kkt`): ``grad_lag`` (the gradient in x of f + lam_g^T g),
+        ``g``, the bounds ``lbx``, ``ubx``, ``lbg``, ``ubg`` (numpy, declaration order);
+        with ``second`` the Lagrangian's Hessian ``H`` and g's Jacobian ``J`` (scipy
+        sparse); with ``expr`` (an expression of this backend's NLP) its value ``expr`` and
+        gradient ``grad_expr``. The default raises NotImplementedError."""
+        raise NotImplementedError(f"backend {self.name!r} does not give its KKT parts")
+
     @abstractmethod
     def set_initial(self, var: Any, value: Any) -> None:
         """Set the initial value of a variable (used by initial-guess strategies)."""

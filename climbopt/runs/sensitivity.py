@@ -15,8 +15,9 @@ taken of that bracket over NLPs rebuilt at p +- h (central differences of a smoo
 a fixed point; builds, no solves), with the NLP's state resolution kept. Valid while the active
 set does not change; docs/design.md, "Sensitivities".
 
-The CoT's own derivative equals the objective's when the objective is the CoT; otherwise it
-would need dx*/dp (a KKT solve) and is not reported.
+The CoT's own derivative equals the objective's when the objective is the CoT; otherwise it is
+taken through the solution's own derivative dx*/dp, from the KKT system at the optimum
+(:mod:`climbopt.runs.kkt`), with the same rebuilds.
 """
 
 from __future__ import annotations
@@ -102,30 +103,43 @@ def step(par: Parameter) -> float:
     return REL_STEP * (abs(par.value) if par.value else FLOOR.get(par.unit, 1.0))
 
 
-def _lagrangian_at(problem, par: Parameter, v: float, point) -> float:
-    """The Lagrangian of ``problem``'s NLP rebuilt with ``par`` at ``v``, at the fixed point."""
+def _rebuilt(problem, par: Parameter, v: float):
+    """``problem``'s NLP rebuilt with ``par`` at ``v`` (its state resolution kept)."""
     from climbopt.runs.problem import Problem
 
-    return Problem(par.set(problem.spec, v), problem.refine).backend.lagrangian(*point)
+    return Problem(par.set(problem.spec, v), problem.refine)
 
 
-def _derivative(problem, par: Parameter, h: float, base: float, point) -> tuple[float, bool]:
-    """Central difference; forward from the optimum where p - h is not allowed (r - h < 0)."""
-    up = _lagrangian_at(problem, par, par.value + h, point)
+def _derivative(problem, par: Parameter, h: float, base: float, point, kkt=None
+                ) -> tuple[float, bool, float | None]:
+    """dJ*/dp by a central difference of the Lagrangian at the fixed ``point``; forward from
+    the optimum where p - h is not allowed (r - h < 0). With ``kkt`` (a factorised
+    :class:`climbopt.runs.kkt.KKT`) also dCoT*/dp through dx*/dp, from the same rebuilds."""
+    from climbopt.runs.kkt import parts_at
+
+    x, _, lam_g = point
+    up_p = _rebuilt(problem, par, par.value + h)
+    up = up_p.backend.lagrangian(*point)
+    up_parts = parts_at(up_p, x, lam_g) if kkt is not None else None
     try:
-        down = _lagrangian_at(problem, par, par.value - h, point)
+        down_p = _rebuilt(problem, par, par.value - h)
     except SpecError:
-        return (up - base) / h, True
-    return (up - down) / (2 * h), False
+        dcot = kkt.dcot(up_parts, kkt.base, h) if kkt is not None else None
+        return (up - base) / h, True, dcot
+    down = down_p.backend.lagrangian(*point)
+    dcot = (kkt.dcot(up_parts, parts_at(down_p, x, lam_g), h) if kkt is not None else None)
+    return (up - down) / (2 * h), False, dcot
 
 
-def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any]
-                  ) -> dict[str, Any]:
+def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any],
+                  kkt: bool | None = None) -> dict[str, Any]:
     """The summary's sensitivity fields for an optimum of ``problem`` (its NLP's x and
     multipliers in ``arrays``): ``dobjective_d`` (dJ*/dp, SI per the parameter's unit),
-    ``dcot_d`` (the CoT's, where the objective is the CoT), ``elasticity`` (p / J dJ*/dp,
-    dimensionless: the bar chart's) and ``sensitivity`` (method, seconds, what was skipped
-    and why)."""
+    ``dcot_d`` (the CoT's: dJ*/dp where the objective is the CoT, else through dx*/dp of the
+    KKT system, :mod:`climbopt.runs.kkt`), ``elasticity`` (p / J dJ*/dp, dimensionless: the
+    bar chart's) and ``sensitivity`` (method, seconds, what was skipped and why). ``kkt``
+    forces (True) or skips (False) the KKT route; default: where the objective is not the
+    CoT."""
     t0 = time.perf_counter()
     x, lam_x, lam_g = (np.asarray(arrays[k], float) for k in ("nlp_x", "nlp_lam_x", "nlp_lam_g"))
     meta: dict[str, Any] = {"method": "envelope theorem: central differences of the NLP's "
@@ -137,17 +151,25 @@ def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any
         meta.update(available=False, why=str(exc) or f"backend {problem.backend.name!r} does "
                     "not evaluate its Lagrangian", seconds=time.perf_counter() - t0)
         return {"sensitivity": meta}
+    is_cot = getattr(problem.objective, "is_cot", False)
+    factor = None
+    if kkt if kkt is not None else not is_cot:
+        factor, meta["cot"] = _factorise(problem, x, lam_x, lam_g)
     d: dict[str, float] = {}
+    dc: dict[str, float] = {}
     for name in (problem.spec.design.names if problem.spec.design is not None else ()):
         meta["skipped"][f"params.{name}"] = ("a design variable, chosen by the optimiser "
                                              "([design]): dJ*/dp = 0 at an interior optimum")
     for par in parameters(problem.spec, problem.model):
         h = step(par)
         try:
-            d[par.key], sided = _derivative(problem, par, h, base, (x, lam_x, lam_g))
+            d[par.key], sided, c = _derivative(problem, par, h, base, (x, lam_x, lam_g),
+                                               factor)
         except (SpecError, ValueError) as exc:
             meta["skipped"][par.key] = str(exc)
             continue
+        if c is not None:
+            dc[par.key] = c
         if sided:
             meta.setdefault("one_sided", []).append(par.key)
     J = float(summary.get("objective", base))
@@ -155,16 +177,30 @@ def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any
     out: dict[str, Any] = {"dobjective_d": d,
                            "elasticity": {k: v * values[k] / J if J else math.nan
                                           for k, v in d.items()}}
-    if getattr(problem.objective, "is_cot", False):
+    if factor is not None:
+        out["dcot_d"] = dc
+    elif is_cot:
         out["dcot_d"] = dict(d)
-    else:
-        meta["cot"] = (f"objective {problem.objective.name!r} is not the CoT: the CoT's "
-                       "derivative needs dx*/dp, not computed")
     meta.update(available=True, units={p.key: p.unit for p in
                                        parameters(problem.spec, problem.model)},
                 seconds=time.perf_counter() - t0)
     out["sensitivity"] = meta
     return out
+
+
+def _factorise(problem, x, lam_x, lam_g) -> tuple[Any, str]:
+    """The KKT matrix at the optimum, or None and why not (a backend without KKT parts, a
+    singular matrix: the CoT's derivative is then not reported)."""
+    from climbopt.runs.kkt import KKT
+
+    try:
+        k = KKT.at(problem, x, lam_x, lam_g)
+    except NotImplementedError as exc:
+        return None, f"{exc}: the CoT's derivative needs dx*/dp, not computed"
+    except RuntimeError as exc:  # splu: a singular KKT matrix (the active set degenerate)
+        return None, f"the KKT matrix is singular ({exc}): the CoT's derivative not computed"
+    return k, (f"dx*/dp from the KKT system at the optimum ({int(k.A.sum())} active rows, "
+               f"{int(k.B.sum())} variables at a bound)")
 
 
 def attach(problem, sol) -> None:

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 
 from climbopt.problem.resolve import load_spec
@@ -69,14 +68,57 @@ def test_envelope_derivatives_match_finite_differences_of_re_solves(optimum):
     assert out["dcot_d"] == out["dobjective_d"]  # the objective is the CoT
 
 
-def test_a_non_cot_objective_says_why_it_has_no_dcot(tmp_path):
+def _fd_cot(problem, sol, p) -> float:
+    """dCoT*/dp by a central difference of warm re-solves (forward where p - h < 0)."""
+    h = FD_STEP * abs(p.value) if p.value else 1e-3 if p.unit == "m" else 1e-2
+    lo = p.value - h if p.value - h >= 0 or p.unit == "rad" else p.value
+    a = sol.arrays
+    ws = {"x": a["nlp_x"], "lam_x": a["nlp_lam_x"], "lam_g": a["nlp_lam_g"]}
+
+    def cot(v):
+        s = Problem(p.set(problem.spec, v), problem.refine).solve(
+            {"print_level": 0}, warm_start=ws).summary
+        assert s["status"] == "optimal", (p.key, v, s["status"])
+        return s["cot"]
+
+    down = sol.summary["cot"] if lo == p.value else cot(lo)
+    return (cot(p.value + h) - down) / (p.value + h - lo)
+
+
+def test_the_cot_under_another_objective_through_dx_dp():
+    """Under eq. 19's J = CoT + loss the CoT's derivative is not J's: it is taken through
+    dx*/dp of the KKT system, and matches finite differences of warm re-solves' CoT to 1 %
+    for every parameter, where J's own derivative misses some by more."""
     problem = Problem(load_spec(NOMINAL, SMALL + ["objective.name=cot_torque2"]))
     sol = problem.solve()
     assert sol.summary["status"] == "optimal"
     out = sensitivities(problem, sol.arrays, sol.summary)
-    assert "dcot_d" not in out
-    assert "not the CoT" in out["sensitivity"]["cot"]
-    assert np.isfinite(list(out["dobjective_d"].values())).all()
+    assert "KKT" in out["sensitivity"]["cot"], out["sensitivity"]
+    C = sol.summary["cot"]
+    bad, apart = {}, {}
+    for p in parameters(problem.spec, problem.model):
+        fd = _fd_cot(problem, sol, p)
+        scale = (abs(p.value) or 1e-3) / C  # as elasticities, with a floor for ~0 ones
+        e_fd, e_kkt = fd * scale, out["dcot_d"][p.key] * scale
+        e_env = out["dobjective_d"][p.key] * scale
+        if abs(e_kkt - e_fd) > 0.01 * max(abs(e_fd), abs(e_kkt)) + 2e-4:
+            bad[p.key] = (out["dcot_d"][p.key], fd)
+        if abs(e_env - e_fd) > 0.02 * max(abs(e_fd), abs(e_env)) + 2e-4:
+            apart[p.key] = (out["dobjective_d"][p.key], fd)
+    assert not bad, bad
+    assert apart, "J's derivative is the CoT's here too: the check cannot tell them apart"
+
+
+def test_the_kkt_route_agrees_with_the_envelope_for_the_cot(optimum):
+    """Where the objective is the CoT, dCoT*/dp through dx*/dp equals dJ*/dp (to 1e-4)."""
+    problem, sol = optimum
+    out = sensitivities(problem, sol.arrays, sol.summary, kkt=True)
+    env = sensitivities(problem, sol.arrays, sol.summary)["dobjective_d"]
+    J = sol.summary["objective"]
+    for p in parameters(problem.spec, problem.model):
+        scale = (abs(p.value) or 1e-3) / J
+        assert out["dcot_d"][p.key] * scale == pytest.approx(env[p.key] * scale,
+                                                             rel=1e-4, abs=1e-7), p.key
 
 
 def test_a_run_writes_its_sensitivities(tmp_path):

@@ -296,6 +296,12 @@ class CasadiBackend(Backend):
         bg, bx = np.where(np.isfinite(bg), bg, g), np.where(np.isfinite(bx), bx, x)
         return float(f) + float(lam_g @ (g - bg)) + float(lam_x @ (x - bx))
 
+    def kkt_parts(self, x, lam_g, expr=None, second=True):
+        """Backend.kkt_parts on the declared SX NLP (climbopt_plugins.backends.casadi_kkt)."""
+        from climbopt_plugins.backends.casadi_kkt import kkt_parts
+
+        return kkt_parts(self.nlp(), x, lam_g, expr, second)
+
     # -- solve ------------------------------------------------------------------------------------
     def _ipopt_options(self, options):
         user = {**DEFAULT_IPOPT, **dict(self.options.options), **dict(options or {})}
