@@ -91,23 +91,27 @@ def load(path, law: str | None = None) -> ScalingStudy:
 
 
 def _measured(table: Any) -> tuple[dict[str, Any], ...]:
+    """[measured]: name = { mass, jump_height, jump_time, source } or, where the source
+    gives the velocity only, { mass, velocity, source } (kg, m, s, m/s)."""
     if not isinstance(table, dict):
         raise SpecError("measured", "must be a table of name = { mass, jump_height, "
-                        "jump_time, source }")
+                        "jump_time, source } or { mass, velocity, source }")
     out = []
     for name, m in table.items():
         where = f"measured.{name}"
-        if not isinstance(m, dict) or set(m) - {"mass", "jump_height", "jump_time", "source"}:
+        keys = set(m) - {"source"} if isinstance(m, dict) else None
+        if keys not in ({"mass", "jump_height", "jump_time"}, {"mass", "velocity"}):
             raise SpecError(where, "must be { mass = kg, jump_height = m, jump_time = s, "
-                            "source = \"...\" }")
-        for k in ("mass", "jump_height", "jump_time"):
-            v = m.get(k)
+                            "source = \"...\" } or { mass = kg, velocity = m/s, source = "
+                            f"\"...\" }}; got {m!r}")
+        for k in sorted(keys):
+            v = m[k]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
                     math.isfinite(v) and v > 0):
                 raise SpecError(f"{where}.{k}", f"must be a number > 0; got {v!r}")
-        out.append({"species": str(name), "mass_kg": float(m["mass"]),
-                    "velocity": m["jump_height"] / m["jump_time"], "synthetic": False,
-                    "source": str(m.get("source", ""))})
+        v = m["velocity"] if "velocity" in m else m["jump_height"] / m["jump_time"]
+        out.append({"species": str(name), "mass_kg": float(m["mass"]), "velocity": float(v),
+                    "synthetic": False, "source": str(m.get("source", ""))})
     return tuple(out)
 
 

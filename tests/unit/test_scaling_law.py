@@ -86,6 +86,10 @@ def test_unknown_units_and_laws_are_named():
     ('spec = "../nominal.toml"\ncolour = 1\n[species]\nx = 0.01\n', "colour"),
     ('spec = "../nominal.toml"\n[species]\nx = 0.01\n[measured.b]\nmass = 0.01\n'
      'jump_height = 0.05\njump_time = 0\n', "measured.b.jump_time"),
+    ('spec = "../nominal.toml"\n[species]\nx = 0.01\n[measured.b]\nmass = 0.01\n'
+     'velocity = -1\n', "measured.b.velocity"),
+    ('spec = "../nominal.toml"\n[species]\nx = 0.01\n[measured.b]\nmass = 0.01\n'
+     'velocity = 1\njump_time = 0.1\n', "measured.b"),
 ])
 def test_bad_scaling_files_name_their_key(tmp_path, text, field):
     import shutil
@@ -101,5 +105,7 @@ def test_bad_scaling_files_name_their_key(tmp_path, text, field):
 def test_the_shipped_scaling_file_loads():
     study = load("runs/scaling/species.toml")
     assert study.law.name == "muscle_stress" and len(study.species) == 5
-    (norberg,) = study.measured  # the paper's nominal stride: 66 mm in 0.1375 s
+    norberg, pileated = study.measured  # the paper's nominal stride: 66 mm in 0.1375 s
     assert norberg["velocity"] == pytest.approx(0.066 / 0.1375)
+    # the paper's fastest jump, given as a velocity only (Sec. IV-A)
+    assert (pileated["mass_kg"], pileated["velocity"]) == (0.3, 1.4)
