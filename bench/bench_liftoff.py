@@ -1,0 +1,65 @@
+"""The many-substep stall and the zero-force lift-off (docs/accuracy.md, "Multiple shooting at
+many substeps"): IPOPT's iterations on the small fixture (the paper's reading, 3 torque pieces a
+phase, dy = 40 mm, the default guess, at most 400 iterations) as the state resolution under each
+torque piece is refined, with the paper's lift-off (every released contact force zero at the
+first stance's last node) and with ``phases.liftoff = "free"``.
+
+    .venv/bin/python bench/bench_liftoff.py                    # shooting 2/4/8, collocation 1/2/4
+    .venv/bin/python bench/bench_liftoff.py --only shooting
+
+Prints a markdown table; nothing is written or tracked.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import tempfile
+import time
+from pathlib import Path
+
+SMALL = ["accuracy.mesh=paper", "initial_guess.strategy=default", "phases.segments=3",
+         "task.jump_height=0.04", "backend.options.print_level=0",
+         "backend.options.max_iter=400"]
+ROWS = {"shooting": ("transcription.substeps", (2, 4, 8)),
+        "collocation": ("transcription.intervals", (1, 2, 4))}
+
+
+def spec_path(kind: str, tmp: Path) -> Path:
+    """runs/nominal.toml, with its [transcription] replaced by multiple shooting's defaults."""
+    if kind == "collocation":
+        return Path("runs/nominal.toml")
+    text = Path("runs/nominal.toml").read_text()
+    text = re.sub(r"\[transcription\][^\[]*", '[transcription]\nname = "multiple_shooting"\n\n',
+                  text)
+    path = tmp / "shooting.toml"
+    path.write_text(text)
+    return path
+
+
+def main() -> None:
+    from climbopt.problem.resolve import load_spec
+    from climbopt.runs.problem import Problem
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--only", choices=sorted(ROWS))
+    args = ap.parse_args()
+    print("| transcription | lift-off | resolution | status | CoT | iterations | solve s |")
+    print("|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for kind, (field, levels) in ROWS.items():
+            if args.only and kind != args.only:
+                continue
+            path = spec_path(kind, Path(tmp))
+            for liftoff in ("zero", "free"):
+                for n in levels:
+                    t0 = time.perf_counter()
+                    sets = [*SMALL, f"{field}={n}", f'phases.liftoff="{liftoff}"']
+                    s = Problem(load_spec(path, sets)).solve().summary
+                    print(f"| {kind} | {liftoff} | {field.split('.')[1]} {n} | {s['status']} | "
+                          f"{s['cot']:.4g} | {s['iterations']} | "
+                          f"{time.perf_counter() - t0:.1f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
