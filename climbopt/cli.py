@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from climbopt.errors import SpecError
+from climbopt.runs.interrupt import forget_handled
 
 
 class _Parser(argparse.ArgumentParser):
@@ -106,6 +107,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:  # Ctrl-C before a command's own handling (its imports, ...)
         print("climbopt: interrupted", file=sys.stderr)
         return 3
+    finally:  # main returns a status: any Ctrl-C it saw was handled (even inside exec())
+        forget_handled()
 
 
 def _main(argv=None) -> int:

@@ -74,6 +74,22 @@ def abortable() -> Iterator[None]:
         _state["abortable"] -= 1
 
 
+def forget_handled() -> None:
+    """Clear CPython's mark of an unhandled KeyboardInterrupt, once the CLI has handled it.
+
+    A KeyboardInterrupt that leaves code run by exec() (dataclasses and other libraries exec
+    code while they are imported) sets the interpreter's ``_Py_UnhandledKeyboardInterrupt``
+    even when it is caught later; at exit the interpreter then kills itself with SIGINT
+    (status -2, 130 in a shell) instead of exiting with the status ``main`` returned. Where the
+    flag cannot be reached (another interpreter), nothing is done."""
+    try:
+        import ctypes
+
+        ctypes.c_int.in_dll(ctypes.pythonapi, "_Py_UnhandledKeyboardInterrupt").value = 0
+    except (AttributeError, OSError, ValueError):
+        pass
+
+
 def reason(exc: BaseException) -> str:
     return exc.reason if isinstance(exc, Interrupted) else "interrupted (Ctrl-C)"
 

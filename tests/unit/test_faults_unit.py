@@ -160,3 +160,24 @@ def test_a_signal_while_the_run_ends_is_recorded_except_in_abortable_waits():
         assert interrupt.received() is None
         with interrupt.abortable():
             pass
+
+
+def test_an_interrupt_caught_inside_exec_still_exits_with_climbopts_status(tmp_path):
+    """CPython marks a KeyboardInterrupt that leaves exec()'d code (dataclasses and other
+    libraries exec code while they are imported) as unhandled even when it is caught later,
+    and then exits by SIGINT instead of with the status main() returned. Ctrl-C during the
+    imports must still exit 3."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    (tmp_path / "interrupted_in_exec.py").write_text(
+        "import sys\nfrom climbopt import cli\n\n"
+        "def _main(argv=None):\n    exec('raise KeyboardInterrupt')\n\n"
+        "cli._main = _main\nsys.exit(cli.main([]))\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), str(root / "plugins")])}
+    p = subprocess.run([sys.executable, "-m", "interrupted_in_exec"], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 3, (p.returncode, p.stderr)
+    assert "climbopt: interrupted" in p.stderr and "Traceback" not in p.stderr
