@@ -122,13 +122,19 @@ def read_file(p: Path, field: str) -> dict[str, Any]:
         raise SpecError(field, f"cannot read {str(p)!r}: {exc}") from None
 
 
-def parse_claims(data: Mapping[str, Any], base: Path | None = None) -> Claims:
+def check_header(data: Mapping[str, Any], allowed: tuple[str, ...], what: str) -> None:
+    """A study-like file's top level: only ``allowed`` keys, ``version`` 1 (SpecErrors naming
+    the key; ``what`` names the kind of file in the message)."""
     for key in data:
-        if key not in ("version", "runs", "sweeps", "claim"):
-            raise SpecError(key, "unknown key; allowed: version, runs, sweeps, claim")
+        if key not in allowed:
+            raise SpecError(key, f"unknown key; allowed: {', '.join(allowed)}")
     if data.get("version", 1) != 1:
-        raise SpecError("version", f"this climbopt reads claims version 1; got "
+        raise SpecError("version", f"this climbopt reads {what} version 1; got "
                         f"{data.get('version')!r}")
+
+
+def parse_claims(data: Mapping[str, Any], base: Path | None = None) -> Claims:
+    check_header(data, ("version", "runs", "sweeps", "claim"), "claims")
     runs = {k: _source(v, f"runs.{k}", base, sweep=False) for k, v in _tables(data, "runs")}
     for k, r in runs.items():
         if r.warm_from is not None and (r.warm_from not in runs or r.warm_from == k):

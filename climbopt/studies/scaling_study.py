@@ -28,7 +28,7 @@ from typing import Any
 
 from climbopt.errors import SpecError
 from climbopt.studies import scaling
-from climbopt.studies.claims import read_file
+from climbopt.studies.claims import check_header, read_file
 
 KEYS = ("version", "spec", "law", "experiment", "set", "stride_time_range", "species",
         "measured")
@@ -58,12 +58,7 @@ def load(path, law: str | None = None) -> ScalingStudy:
     if not p.is_file():
         raise SpecError("study", f"no scaling file at {str(p)!r}")
     d = read_file(p, "study")
-    for k in d:
-        if k not in KEYS:
-            raise SpecError(k, f"unknown key; allowed: {', '.join(KEYS)}")
-    if d.get("version", 1) != 1:
-        raise SpecError("version", f"this climbopt reads scaling files version 1; got "
-                        f"{d.get('version')!r}")
+    check_header(d, tuple(KEYS), "scaling files")
     spec = p.parent / str(d.get("spec", ""))
     if "spec" not in d or not spec.is_file():
         raise SpecError("spec", f"must name the reference spec file; {str(spec)!r} is none")

@@ -35,7 +35,7 @@ from typing import Any
 
 from climbopt.errors import SpecError
 from climbopt.problem.spec import SECTIONS
-from climbopt.studies.claims import Claims, load_claims, read_file
+from climbopt.studies.claims import Claims, check_header, load_claims, read_file
 
 JOINTS = ("alpha_A", "alpha_B", "alpha_C", "alpha_D")
 
@@ -147,14 +147,8 @@ def label(field: str, value: Any) -> str:
 def load_study(path) -> Study:
     p = Path(path)
     data = read_file(p, "study")
-    allowed = ("version", "claims", "select", "experiment", "set", "sweeps", "assumptions",
-               "design")
-    for key in data:
-        if key not in allowed:
-            raise SpecError(key, f"unknown key; allowed: {', '.join(allowed)}")
-    if data.get("version", 1) != 1:
-        raise SpecError("version", f"this climbopt reads study version 1; got "
-                        f"{data.get('version')!r}")
+    check_header(data, ("version", "claims", "select", "experiment", "set", "sweeps",
+                        "assumptions", "design"), "study")
     if not isinstance(data.get("claims"), str):
         raise SpecError("claims", "the claims file, relative to the study file, e.g. "
                         "claims = \"claims.toml\"")
