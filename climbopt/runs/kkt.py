@@ -58,6 +58,8 @@ class KKT:
     A: np.ndarray
     B: np.ndarray
     lu: Any
+    HFB: Any  # H's free-by-bound block, J's active-by-bound block (the right sides' terms)
+    JAB: Any
 
     @classmethod
     def at(cls, problem, x, lam_x, lam_g) -> KKT:
@@ -73,7 +75,7 @@ class KKT:
         H, J = base["H"].tocsr(), base["J"].tocsr()
         HFF, JAF = H[F][:, F], J[A][:, F]
         K = sp.bmat([[HFF, JAF.T], [JAF, None]], format="csc")
-        return cls(base, lam_x, lam_g, A, B, spla.splu(K))
+        return cls(base, lam_x, lam_g, A, B, spla.splu(K), H[F][:, B], J[A][:, B])
 
     def _residual(self, parts) -> np.ndarray:
         """g - b at the fixed point, with the side each base multiplier made active."""
@@ -89,8 +91,7 @@ class KKT:
         lam = self.lam_x[B]
         dxB = (_active_bound(up["lbx"][B], up["ubx"][B], lam)
                - _active_bound(down["lbx"][B], down["ubx"][B], lam)) / width
-        H, J = base["H"].tocsr(), base["J"].tocsr()
-        rhs = -np.concatenate([d_grad[F] + H[F][:, B] @ dxB, d_res[A] + J[A][:, B] @ dxB])
+        rhs = -np.concatenate([d_grad[F] + self.HFB @ dxB, d_res[A] + self.JAB @ dxB])
         sol = self.lu.solve(rhs)
         out = np.zeros(base["grad_lag"].size)
         out[F], out[B] = sol[:int(F.sum())], dxB
