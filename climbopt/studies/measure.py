@@ -109,8 +109,10 @@ def measure(m: Measure, runs: Mapping[str, Mapping[str, Any]],
             raise NoSolution(f"sweep {m.sweep!r} has no optimal point")
         pick = min if m.reduce == "argmin" else max
         return pick(vals, key=lambda xv: xv[1])[0]
-    if len(vals) < 3:  # trend
-        raise Missing(f"sweep {m.sweep!r} has {len(vals)} optimal points; a trend needs 3")
+    if len(vals) < 3:  # trend; every point has a status here, so this is a result
+        n = len(vals)
+        raise NoSolution(f"sweep {m.sweep!r} has {n} optimal point{'s' if n != 1 else ''} "
+                         "in range; a trend needs 3")
     return spearman([x for x, _ in vals], [v for _, v in vals])
 
 

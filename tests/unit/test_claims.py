@@ -96,12 +96,17 @@ def test_sweep_claims_on_a_csv_table(claims):
              _row(0.083, "infeasible", None), _row(0.098, "optimal", 5.0)]
     assert evaluate(claims.get("jump-98mm-infeasible"), {}, {"jump_height": early}).met is False
     assert evaluate(claims.get("jump-cot-minimum"), {}, {"jump_height": early}).met is False
-    assert evaluate(claims.get("jump-cot-falls"), {}, {"jump_height": early}).met is None
+    # A complete sweep with too few solutions for a trend is a result, not missing data: the
+    # paper shows solutions there, so the claim is missed (re-running would change nothing).
+    few = evaluate(claims.get("jump-cot-falls"), {}, {"jump_height": early})
+    assert few.met is False and "1 optimal point" in few.why
     gone = [r for r in JUMPS if r["task.jump_height"] != "0.098"]
     assert evaluate(claims.get("jump-98mm-infeasible"), {}, {"jump_height": gone}).met is None
     assert evaluate(claims.get("jump-cot-minimum"), {}, {}).met is None
     failed = [*JUMPS[:3], {**JUMPS[3], "status": "failed"}]
     assert evaluate(claims.get("jump-cot-minimum"), {}, {"jump_height": failed}).met is None
+    inside = [JUMPS[0], {**JUMPS[1], "status": "failed"}, *JUMPS[2:]]
+    assert evaluate(claims.get("jump-cot-falls"), {}, {"jump_height": inside}).met is None
 
 
 def test_sweep_claims_on_summaries(claims):
