@@ -1,16 +1,18 @@
 """Time to a certified answer (docs/accuracy.md): the certification loop on a few climbs, with
 each level's CoT, iterations, variables, seconds and worst figures.
 
-    .venv/bin/python bench/bench_certify.py                 # the small fixture, 40 mm, nominal
-    .venv/bin/python bench/bench_certify.py --only small    # small, 40mm, nominal, paper-wall
+    .venv/bin/python bench/bench_certify.py                 # every point below
+    .venv/bin/python bench/bench_certify.py --only nominal  # small, 40mm, nominal, printed,
+                                                            # paper-wall
     .venv/bin/python bench/bench_certify.py --set initial_guess.strategy=default
 
 Every point runs with the defaults (certified, every shape out of the wall, bounds at each
 piece's start and end, the best of the named guesses) unless ``--set`` says otherwise;
-``nominal`` is runs/nominal.toml as it is (10 torque pieces per phase; kept out of the wall it
-ends infeasible), ``paper-wall`` the same with the paper's wall (foot and tail tip only), the
-others have 3 and 10 pieces at dy = 40 mm. Prints a markdown table per point; nothing is
-written or tracked.
+``nominal`` is the main job, runs/nominal.toml, as it is (10 torque pieces per phase, P_max at
+the link); ``printed`` is the printed reading, runs/paper/nominal.toml (P_max at the motor; kept
+out of the wall it ends infeasible), ``paper-wall`` the printed reading with the paper's wall
+(foot and tail tip only); ``small`` and ``40mm`` are the printed reading with 3 and 10 pieces at
+dy = 40 mm. Prints a markdown table per point; nothing is written or tracked.
 """
 
 from __future__ import annotations
@@ -18,11 +20,13 @@ from __future__ import annotations
 import argparse
 import time
 
-POINTS = {
-    "small": ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"],
-    "40mm": ["phases.segments=10", "task.jump_height=0.04", "task.stride_time=0.14"],
-    "nominal": [],
-    "paper-wall": ["limits.wall=contact_points"],
+MAIN, PRINTED = "runs/nominal.toml", "runs/paper/nominal.toml"
+POINTS = {  # name: (spec file, --set overrides)
+    "small": (PRINTED, ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]),
+    "40mm": (PRINTED, ["phases.segments=10", "task.jump_height=0.04", "task.stride_time=0.14"]),
+    "nominal": (MAIN, []),
+    "printed": (PRINTED, []),
+    "paper-wall": (PRINTED, ["limits.wall=contact_points"]),
 }
 BASE = ["backend.options.print_level=0"]
 
@@ -31,7 +35,8 @@ def run(name: str, extra: list[str]) -> None:
     from climbopt.problem.resolve import load_spec
     from climbopt.runs.certify import certify
 
-    spec = load_spec("runs/nominal.toml", BASE + POINTS[name] + extra)
+    path, sets = POINTS[name]
+    spec = load_spec(path, BASE + sets + extra)
     t0 = time.perf_counter()
     _, sol = certify(spec)
     total = time.perf_counter() - t0

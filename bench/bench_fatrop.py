@@ -169,7 +169,7 @@ def stage_function(compile_: bool = False, reps: int = 50):
     from climbopt.problem.resolve import load_spec
     from climbopt.runs.problem import Problem
 
-    pr = Problem(load_spec("runs/nominal.toml", []))
+    pr = Problem(load_spec("runs/paper/nominal.toml", []))
     sym = pr.ocp.model.sym
     n, na, d = sym.n, len(sym.actuated), 3
     f = sym.explicit_dynamics(())
@@ -249,7 +249,7 @@ JIT = ["backend.options.jit=true", "backend.options.compiler=shell",
        'backend.options.jit_options={flags = ["-O1"]}']
 
 
-def point(sets, repeat, spec="runs/nominal.toml", blasfeo="bundled", jit=False):
+def point(sets, repeat, spec="runs/paper/nominal.toml", blasfeo="bundled", jit=False):
     from climbopt.problem.resolve import load_spec
     from climbopt.runs.problem import Problem
 

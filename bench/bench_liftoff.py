@@ -26,10 +26,10 @@ ROWS = {"shooting": ("transcription.substeps", (2, 4, 8)),
 
 
 def spec_path(kind: str, tmp: Path) -> Path:
-    """runs/nominal.toml, with its [transcription] replaced by multiple shooting's defaults."""
+    """The printed nominal climb, its [transcription] replaced by multiple shooting's defaults."""
     if kind == "collocation":
-        return Path("runs/nominal.toml")
-    text = Path("runs/nominal.toml").read_text()
+        return Path("runs/paper/nominal.toml")
+    text = Path("runs/paper/nominal.toml").read_text()
     text = re.sub(r"\[transcription\][^\[]*", '[transcription]\nname = "multiple_shooting"\n\n',
                   text)
     path = tmp / "shooting.toml"

@@ -1,7 +1,7 @@
 """Benchmark: build and solve seconds per transcription x backend pair (median of N runs), and
 the ratio to casadi/collocation. Not a test; run it on its own:
 
-    .venv/bin/python bench/bench_pairs.py [--spec runs/nominal.toml] [--repeat 3] [--small]
+    .venv/bin/python bench/bench_pairs.py [--spec runs/paper/nominal.toml] [--repeat 3] [--small]
         [--set section.key=value ...]
 
 ``--small`` uses the test fixture (4 segments per phase, dy = 0.04 m, dt = 0.14 s). The pyomo
@@ -22,7 +22,7 @@ SMALL = ["phases.segments=4", "task.jump_height=0.04", "task.stride_time=0.14"]
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--spec", default="runs/nominal.toml")
+    ap.add_argument("--spec", default="runs/paper/nominal.toml")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--small", action="store_true")
     ap.add_argument("--transcriptions", default=",".join(DEFAULT_TRANSCRIPTIONS))

@@ -7,11 +7,12 @@
 `--set` overrides every part's spec: `--set accuracy.mesh=paper --set
 initial_guess.strategy=default` times the paper's reading, as README and docs/speed.md quote.
 
-- nominal: `climbopt run runs/nominal.toml` process wall time (tracked into a scratch sqlite
-  store, and --no-track), then in-process: build (symbolic model + NLP), solver construction
-  (nlpsol: derivative generation; cold and with the in-process derivative cache), solve,
-  IPOPT iterations, seconds per iteration, the share of solve time in function evaluations
-  (IPOPT's own t_wall_nlp_* over the solve's wall time). Medians with min and max.
+- nominal: `climbopt run runs/paper/nominal.toml` (the printed reading) process wall time
+  (tracked into a scratch sqlite store, and --no-track), then in-process: build (symbolic
+  model + NLP), solver construction (nlpsol: derivative generation; cold and with the
+  in-process derivative cache), solve, IPOPT iterations, seconds per iteration, the share of
+  solve time in function evaluations (IPOPT's own t_wall_nlp_* over the solve's wall time).
+  Medians with min and max.
 - growth: segments per phase -> variables, iterations, seconds per iteration, KKT
   factorisations (those with the wrong inertia), MUMPS's factor size, solves, ms per
   factorisation and per solve, ratios (e.g. `--set backend.name=pyomo`,
@@ -39,7 +40,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SPEC = str(ROOT / "runs" / "nominal.toml")
+SPEC = str(ROOT / "runs" / "paper" / "nominal.toml")  # the printed reading
 SETS: list[str] = []  # ``--set`` overrides, applied to the spec of every part
 EVAL_KEYS = ("t_wall_nlp_f", "t_wall_nlp_g", "t_wall_nlp_grad_f", "t_wall_nlp_jac_g",
              "t_wall_nlp_hess_l")

@@ -80,8 +80,9 @@ def same_number(quoted: str, fresh: str, is_time: bool, time_factor: float) -> b
 def diff_lines(quoted: list[str], fresh: list[str], time_factor: float = 3.0) -> list[str]:
     """What disagrees between the quoted and the fresh printout, matched by each line's
     first word (``status``, ``CoT``, ``solve``, ...)."""
-    def key(ln):
-        return ln.split()[0] if ln.split() else ""
+    def key(ln):  # the first word; "level N" lines by their level
+        w = ln.split()
+        return " ".join(w[:2]) if w[:1] == ["level"] else (w[0] if w else "")
 
     fresh_by = {key(ln): ln for ln in fresh}
     problems = []
@@ -162,14 +163,15 @@ def main(argv=None) -> int:
                          "--out", str(Path(tmp) / "nominal")])
         problems += diff_lines(quoted, out.splitlines(), args.time_factor)
         if args.compare:
-            printed = _climbopt(["compare", "runs/nominal.toml", *PAPER, "--no-track",
+            printed = _climbopt(["compare", "runs/paper/nominal.toml", *PAPER, "--no-track",
                                  "--no-cross-check", "--out", str(Path(tmp) / "compare")])
             problems += diff_compare(table, printed, args.time_factor)
     if problems:
         print("README.md disagrees with what the commands print:\n" + "\n".join(problems))
         return 1
     print("README.md agrees with `climbopt run runs/nominal.toml`"
-          + (" and `climbopt compare runs/nominal.toml` (paper's reading)" if args.compare else ""))
+          + (" and `climbopt compare runs/paper/nominal.toml` (paper's reading)"
+             if args.compare else ""))
     return 0
 
 

@@ -191,10 +191,16 @@ class Spec:
         return d
 
     def hash(self) -> str:
-        """A hash of the resolved spec, without the experiment name or sweep (resume key)."""
+        """A hash of the resolved spec, without the experiment name or sweep (resume key), nor
+        the solver's time budget (``backend.options`` TIME_BUDGET: how long a solve may take,
+        not what is solved; a point that ran out of it is re-run under a larger one)."""
         d = self.to_dict()
         d.pop("experiment", None)
         d.pop("sweep", None)
+        solver_opts = d.get("backend", {}).get("options")
+        if isinstance(solver_opts, dict):
+            for key in TIME_BUDGET:
+                solver_opts.pop(key, None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
     def segments_per_phase(self, n_phases: int) -> tuple[int, ...]:
@@ -350,6 +356,10 @@ def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
     return Spec(exp, morph_spec, task, limits, phases, PluginSection(o_name, o_opts),
                 PluginSection(t_name, t_opts), PluginSection(b_name, b_opts), ig, sweep,
                 accuracy, design)
+
+
+#: solver options that bound a solve's time, left out of :meth:`Spec.hash` (IPOPT's names)
+TIME_BUDGET = ("max_wall_time", "max_cpu_time")
 
 
 #: what ``accuracy.mesh = "paper"`` sets, whatever the spec says otherwise: the paper's reading,

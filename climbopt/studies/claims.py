@@ -4,7 +4,7 @@ A claims file (``runs/paper/claims.toml``) names the runs and sweeps a study nee
 file, relative to the claims file, with optional ``--set`` overrides) and lists the claims::
 
     [runs.nominal]
-    spec = "../nominal.toml"
+    spec = "nominal.toml"
 
     [sweeps.jump_height]
     spec = "../jump_height.toml"

@@ -2,7 +2,9 @@
 
 Every run and sweep goes through the one run path and is tracked in the MLflow experiment
 ``report`` (the report's own run holds the page and figures as artifacts). The specs are read from
-``--specs`` (default ``runs/``): nominal, torque2 (warm-started from the nominal optimum, so the
+``--specs`` (default ``runs/``): the nominal climb at the paper's printed reading
+(``paper/nominal.toml``, P_max at the motor like every other spec here; the main job
+``nominal.toml`` reads it at the link), torque2 (warm-started from the nominal optimum, so the
 two optima share a start), no_tail, damping, jump_height, mesh, and the variants at dy = 40 mm,
 dt = 0.14 s where the printed limits are feasible for every model.
 """
@@ -23,10 +25,10 @@ from climbopt.runs.solution import solution_figure
 
 EASY = ["task.jump_height=0.04", "task.stride_time=0.14"]
 SINGLES = (  # (key, spec file, overrides, warm-start from key, label)
-    ("nominal", "nominal.toml", (), None, "tail, CoT (Fig. 5)"),
+    ("nominal", "paper/nominal.toml", (), None, "tail, CoT (Fig. 5)"),
     ("torque2", "torque2.toml", (), "nominal", "tail, CoT + tau^2 / R (Fig. 8)"),
     ("no_tail", "no_tail.toml", (), None, "no tail, ankle D (Fig. 9)"),
-    ("tail_40", "nominal.toml", EASY, None, "tail, CoT, dy 40 mm, dt 0.14 s"),
+    ("tail_40", "paper/nominal.toml", EASY, None, "tail, CoT, dy 40 mm, dt 0.14 s"),
     ("torque2_40", "torque2.toml", EASY, "tail_40", "tail, CoT + tau^2 / R, dy 40 mm"),
     ("no_tail_40", "no_tail.toml", EASY, None, "no tail, ankle D, dy 40 mm"),
 )

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import datetime as _dt
 import json
+import math
 import sys
 import time
 from dataclasses import replace
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from climbopt.errors import SpecError
+from climbopt.problem.spec import TIME_BUDGET
 from climbopt.runs.files import atomic, write_json
 from climbopt.runs.solution import _jsonable, solution_figure
 from climbopt.studies.executor import RenewingPool, is_worker_death, quarantine_pool
@@ -88,6 +90,17 @@ def finished_points(out: Path) -> dict[str, tuple[Path, dict[str, Any]]]:
     return found
 
 
+def needs_more_time(saved: dict[str, Any], spec) -> bool:
+    """Whether a finished point (its summary) ran out of the solver's time budget
+    (``max_iterations`` under ``backend.options`` max_wall_time / max_cpu_time) and ``spec``,
+    which shares its hash, gives it more: then resume solves it again (absent is unlimited)."""
+    if saved.get("status") != "max_iterations":
+        return False
+    old = ((saved.get("spec") or {}).get("backend") or {}).get("options") or {}
+    new = spec.to_dict()["backend"].get("options") or {}
+    return any(float(new.get(k, math.inf)) > float(old.get(k, math.inf)) for k in TIME_BUDGET)
+
+
 class _Progress:
     def __init__(self, n: int, stream=sys.stderr):
         self.n, self.k, self.t0, self.stream = n, 0, time.perf_counter(), stream
@@ -134,6 +147,9 @@ def _run_sweep(plan, out, jobs, track, executor, resume, point_fn, parent_run_id
                plot=True):
     out = check_sweep_out(out, resume)
     done_before = finished_points(out) if resume else {}
+    for p in plan.points:  # out of time before, and given more now: solved again
+        if p.spec.hash() in done_before and needs_more_time(done_before[p.spec.hash()][1], p.spec):
+            del done_before[p.spec.hash()]
     out.mkdir(parents=True, exist_ok=True)
     base = plan.points[0].spec
     folders = {p.index: out / f"point-{p.index:04d}-{p.spec.hash()[:8]}" for p in plan.points}

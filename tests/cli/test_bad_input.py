@@ -9,9 +9,9 @@ from climbopt.cli import main
 
 pytestmark = pytest.mark.faults  # the fault suite (.ci/run also runs its slow part)
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 
-# (id, spec file text or None for runs/nominal.toml, extra arguments, text the error must name)
+# (id, spec file text or None for NOMINAL, extra arguments, text the error must name)
 CASES = [
     ("malformed-toml", "[task\njump_height = 0.05\n", [], "malformed TOML"),
     ("unknown-key", "[task]\njump_heigth = 0.05\n", [], "task.jump_heigth"),

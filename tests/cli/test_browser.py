@@ -25,7 +25,7 @@ from climbopt.testing.fixtures import PAPER_SETS, cli_sets
 from climbopt.tracking.ui import free_port, start_server, stop_server
 
 REPO = Path(__file__).resolve().parents[2]
-NOMINAL = REPO / "runs" / "nominal.toml"
+NOMINAL = REPO / "runs" / "paper" / "nominal.toml"
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
 INSTALL = ("as root: apt-get update && apt-get install -y chromium chromium-driver; "

@@ -18,7 +18,7 @@ SMALL = ["--set", "phases.segments=4", "--set", "task.jump_height=0.04",
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory):
     out = tmp_path_factory.mktemp("cmp") / "cmp"
-    code = main(["compare", "runs/nominal.toml", "--out", str(out), "--no-track", *SMALL])
+    code = main(["compare", "runs/paper/nominal.toml", "--out", str(out), "--no-track", *SMALL])
     return code, out
 
 
@@ -47,7 +47,7 @@ def test_cross_check_warm_agrees(compared):
 
 def test_compare_bad_pair_exits_2_before_solving(tmp_path):
     out = tmp_path / "cmp"
-    code = main(["compare", "runs/nominal.toml", "--out", str(out), "--no-track",
+    code = main(["compare", "runs/paper/nominal.toml", "--out", str(out), "--no-track",
                  "--transcriptions", "multiple_shooting", "--backends", "pyomo",
                  "--set", "transcription.integrator=casadi", *SMALL])
     assert code == 2
@@ -59,7 +59,7 @@ def test_compare_tracks_parent_and_children(tmp_path, monkeypatch):
     from climbopt.tracking.store import client
 
     out = tmp_path / "cmp"
-    code = main(["compare", "runs/nominal.toml", "--out", str(out), "--no-cross-check",
+    code = main(["compare", "runs/paper/nominal.toml", "--out", str(out), "--no-cross-check",
                  "--transcriptions", "collocation", "--backends", "casadi,pyomo", *SMALL])
     assert code == 0
     c = client()

@@ -24,7 +24,7 @@ from climbopt.testing.fixtures import PAPER_SETS, PAPER_TOML, cli_sets
 pytestmark = pytest.mark.faults  # the fault suite (.ci/run also runs its slow part)
 
 ROOT = Path(__file__).resolve().parents[2]
-NOMINAL = str(ROOT / "runs" / "nominal.toml")
+NOMINAL = str(ROOT / "runs" / "paper" / "nominal.toml")
 SMALL = ["--set", "phases.segments=3", "--set", "task.jump_height=0.04",
          "--set", "task.stride_time=0.14", *cli_sets(PAPER_SETS)]
 CLI = [sys.executable, "-m", "climbopt.cli"]

@@ -14,7 +14,7 @@ import pytest
 from climbopt.cli import main
 from climbopt.testing.fixtures import PAPER_SETS, cli_sets
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 SMALL = ["--set", "phases.segments=3", "--set", "task.jump_height=0.04",
          "--set", "task.stride_time=0.14", *cli_sets(PAPER_SETS)]
 

@@ -18,7 +18,7 @@ def test_multistart_run_keeps_the_best_and_logs_every_guess(tmp_path, monkeypatc
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
     out = tmp_path / "run"
-    assert main(["run", "runs/nominal.toml", "--out", str(out), "--no-figures",
+    assert main(["run", "runs/paper/nominal.toml", "--out", str(out), "--no-figures",
                  "--multistart", "default,hold", *SMALL]) == 0
     with open(out / "multistart" / "multistart.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -41,6 +41,6 @@ def test_multistart_run_keeps_the_best_and_logs_every_guess(tmp_path, monkeypatc
 def test_multistart_unknown_guess_exits_2_and_writes_nothing(tmp_path, monkeypatch):
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
     out = tmp_path / "run"
-    assert main(["run", "runs/nominal.toml", "--out", str(out), "--multistart",
+    assert main(["run", "runs/paper/nominal.toml", "--out", str(out), "--multistart",
                  "default,random"]) == 2
     assert not out.exists() and not (tmp_path / "mlflow.db").exists()

@@ -13,7 +13,7 @@ from climbopt.cli import main
 from climbopt.runs.problem import Problem
 from climbopt.testing.fixtures import PAPER_NOMINAL_SETS, cli_sets
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 # the paper's reading of the nominal climb, one fast solve (the certified main job: test_main_job)
 PAPER = cli_sets(PAPER_NOMINAL_SETS)
 

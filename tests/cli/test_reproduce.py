@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 CLAIMS = f"""version = 1
 [runs.nominal]
-spec = "{ROOT / 'runs' / 'nominal.toml'}"
+spec = "{ROOT / 'runs' / 'paper' / 'nominal.toml'}"
 [sweeps.jump_height]
 spec = "{ROOT / 'runs' / 'jump_height.toml'}"
 x = "task.jump_height"

@@ -14,7 +14,7 @@ from climbopt.runs.runner import run
 from climbopt.testing.fixtures import PAPER_SETS
 
 SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 
 
 def _run(tmp, name, extra=(), warm=None):

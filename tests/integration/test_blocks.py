@@ -21,7 +21,7 @@ from climbopt.runs.problem import Problem
 from climbopt.studies.compare import pair_data
 from climbopt.testing.fixtures import PAPER_SETS
 
-NOMINAL = str(Path(__file__).resolve().parents[2] / "runs" / "nominal.toml")
+NOMINAL = str(Path(__file__).resolve().parents[2] / "runs" / "paper" / "nominal.toml")
 SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
 NAMES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l"}
 SEGMENTWISE = [n for n in registry().names("transcription")

@@ -11,7 +11,7 @@ from climbopt.problem.resolve import load_spec
 from climbopt.runs.certify import certify, check
 from climbopt.runs.verify import resimulate
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 # the defaults (certified, every shape out of the wall, bounds at piece starts) from one guess
 SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14",
          "backend.options.print_level=0", "initial_guess.strategy=default"]
@@ -198,3 +198,25 @@ def test_the_compare_cross_check_warm_starts_the_refined_nlp(certified):
     assert s["status"] == "optimal"
     assert s["n_variables"] == sol.summary["n_variables"]
     assert s["cot"] == pytest.approx(sol.summary["cot"], rel=1e-6)
+
+
+@pytest.mark.slow
+def test_the_main_job_is_certified_out_of_the_wall():
+    """The main job as it is (runs/nominal.toml: P_max at the link, every default): certified,
+    no declared shape in the wall, the best of the named guesses kept, and an independent
+    phase-wise re-simulation holds the bounds along the motion (about 1-2 min)."""
+    main = "runs/nominal.toml"
+    spec = load_spec(main, ["backend.options.print_level=0"])
+    assert spec.limits.power_at == "link" and spec.limits.wall == "shapes"
+    problem, sol = certify(spec)
+    s, acc = sol.summary, spec.accuracy
+    assert s["status"] == "optimal" and s["certified"] is True, s["accuracy"]
+    assert s["penetration_m"] <= acc.wall
+    solved = [g for g in s["guesses"] if g["status"] == "optimal"]
+    kept = next(g for g in s["guesses"] if g["best"])
+    assert kept["cot"] == min(g["cot"] for g in solved)  # at level 0, before refinement
+    ver = resimulate(problem.model, sol, problem.ocp.phases, samples_per_segment=40,
+                     ocp=problem.ocp)
+    assert ver["power_load_resim"] <= (1 + acc.power) * spec.limits.power_max
+    assert ver["force_excess_resim"] <= acc.force
+    assert ver["resim_error_rate"] < 10 * acc.joint_rate

@@ -16,16 +16,16 @@ from climbopt.runs.problem import Problem
 from climbopt.runs.verify import resimulate
 from climbopt.tracking.store import numeric_metrics
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 # the paper's reading from one guess, 3 torque pieces a phase: about a second a solve
 SMALL = ["accuracy.mesh=paper", "initial_guess.strategy=default", "phases.segments=3",
          "task.jump_height=0.04", "backend.options.print_level=0"]
 LEG_GRID = [0.0095, 0.0100, 0.0105, 0.0110, 0.0115, 0.0120, 0.0125]  # m, l_leg
 TAIL_GRID = [0.02, 0.04, 0.06, 0.08]  # m, l_tail
-# Spec.hash() of the run specs (and of nominal.toml with SMALL) computed on commit a1ad39e,
-# before [design] existed: a spec without a design question must keep it (resuming finished
-# studies looks their runs up by it)
-HASHES = {"nominal": "88c7881af46c06d5", "damping": "b38f2a23212031ca",
+# Spec.hash() of the run specs (and of the printed nominal climb with SMALL) computed on
+# commit a1ad39e, before [design] existed: a spec without a design question must keep it
+# (resuming finished studies looks their runs up by it)
+HASHES = {"paper/nominal": "88c7881af46c06d5", "damping": "b38f2a23212031ca",
           "jump_height": "55c481835234e9e3", "jump_height_1w": "69ac5de1c794818a",
           "jump_height_undamped": "2edf27e6d37501fe", "mesh": "ae567e9c988c9414",
           "no_tail": "319293d7e4d89f33", "torque2": "060945e19047a869"}

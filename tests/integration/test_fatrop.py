@@ -25,7 +25,7 @@ from climbopt.problem.spec import read_toml
 from climbopt.runs.problem import Problem
 from climbopt.testing.fixtures import PAPER_NOMINAL_SETS, PAPER_SETS, SMALL_SEGMENTS, SMALL_TASK
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 SMALL = [f"phases.segments={SMALL_SEGMENTS}", f"task.jump_height={SMALL_TASK['jump_height']}",
          f"task.stride_time={SMALL_TASK['stride_time']}", *PAPER_SETS]
 
@@ -165,7 +165,7 @@ import json, sys
 from climbopt.runs.problem import Problem
 from climbopt.problem.resolve import load_spec
 from climbopt_plugins.backends import fatrop_blasfeo as fb
-pf = Problem(load_spec("runs/nominal.toml", sys.argv[1:] + ["backend.solver=fatrop",
+pf = Problem(load_spec("runs/paper/nominal.toml", sys.argv[1:] + ["backend.solver=fatrop",
                                                           "backend.blasfeo=avx2"]))
 res = pf.backend.solve({})
 s = pf.extract(res).summary

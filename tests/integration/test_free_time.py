@@ -10,7 +10,7 @@ from climbopt.errors import SpecError
 from climbopt.problem.resolve import load_spec
 from climbopt.runs.problem import Problem
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 # the paper's reading from one guess, 3 torque pieces a phase: about a second a solve
 SMALL = ["accuracy.mesh=paper", "initial_guess.strategy=default", "phases.segments=3",
          "task.jump_height=0.04", "backend.options.print_level=0"]

@@ -20,7 +20,7 @@ from climbopt.runs.solution import Solution
 from climbopt.runs.verify import resimulate
 from climbopt.testing.fixtures import PAPER_NOMINAL_SETS
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 TOL = 1e-6  # SI
 
 

@@ -19,7 +19,7 @@ from climbopt.runs.verify import resimulate
 from climbopt.studies.compare import pair_data
 from climbopt.testing.fixtures import PAPER_NOMINAL_SETS, PAPER_SETS
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 SMALL = ["phases.segments=4", "task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
 TOL = 1e-6
 PAIRS = [(t, b) for t in registry().names("transcription") for b in registry().names("backend")]

@@ -21,7 +21,8 @@ SMALL = ['accuracy.mesh="paper"', 'initial_guess.strategy="default"', "phases.se
 
 def _study(tmp_path: Path, law: str) -> Path:
     f = tmp_path / f"{law}.toml"
-    f.write_text(f'version = 1\nspec = "{ROOT / "runs" / "nominal.toml"}"\nlaw = "{law}"\n'
+    ref = ROOT / "runs" / "paper" / "nominal.toml"
+    f.write_text(f'version = 1\nspec = "{ref}"\nlaw = "{law}"\n'
                  f"set = {json.dumps(SMALL)}\nstride_time_range = [0.8, 1.25]\n"
                  "[species]\nsmall = 0.0091\nbig = 0.0728\n")
     return f

@@ -12,7 +12,7 @@ from climbopt.problem.resolve import load_spec
 from climbopt.runs.problem import Problem
 from climbopt.runs.sensitivity import parameters, sensitivities
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 # the paper's reading at 3 torque pieces a phase, solved tightly (the finite differences
 # divide the solves' own error by the step)
 SMALL = ["accuracy.mesh=paper", "initial_guess.strategy=default", "phases.segments=3",

@@ -15,7 +15,7 @@ from climbopt.mechanics import cache
 from climbopt.mechanics import derive as mechanics
 from climbopt.plugin.registry import registry
 
-NOMINAL = str(Path(__file__).resolve().parents[2] / "runs" / "nominal.toml")
+NOMINAL = str(Path(__file__).resolve().parents[2] / "runs" / "paper" / "nominal.toml")
 CODE = ("from climbopt.mechanics import derive as m; from climbopt.plugin.registry import registry;"
         "sm = m.symbolic_model(registry().get('morphology', 'tail')());"
         "print(m.DERIVATIONS, sm.from_disk_cache)")

@@ -22,7 +22,7 @@ def _solve(path, tmp, name, extra=()):
 
 @pytest.fixture(scope="module")
 def tail_cot(tmp_path_factory):
-    return _solve("runs/nominal.toml", tmp_path_factory.mktemp("tail"), "tail")
+    return _solve("runs/paper/nominal.toml", tmp_path_factory.mktemp("tail"), "tail")
 
 
 def test_no_tail_costs_more_than_tail(tail_cot, tmp_path):
@@ -46,7 +46,7 @@ def test_torque_squared_trades_cot_for_torque(tail_cot, tmp_path):
 def test_more_damping_does_not_lower_cot(tail_cot, tmp_path):
     """The r = 0.5e-4 problem, warm-started from the r = 1e-4 optimum, ends no higher."""
     base, folder = tail_cot
-    low, _ = _solve("runs/nominal.toml", tmp_path, "r05",
+    low, _ = _solve("runs/paper/nominal.toml", tmp_path, "r05",
                     ["morphology.params.r=0.5e-4", f'initial_guess.from="{folder}"'])
     assert base["cot"] >= low["cot"]
 

@@ -15,7 +15,7 @@ from climbopt.runs import verify
 from climbopt.runs.problem import Problem
 from climbopt.testing.fixtures import PAPER_SETS
 
-NOMINAL = str(Path(__file__).resolve().parents[2] / "runs" / "nominal.toml")
+NOMINAL = str(Path(__file__).resolve().parents[2] / "runs" / "paper" / "nominal.toml")
 SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14", *PAPER_SETS]
 
 

@@ -73,3 +73,13 @@ def test_compare_rows():
                "3003   2706  1.0e-08  1.08e-04")
     problems = check.diff_compare(quoted, printed)
     assert len(problems) == 1 and "iterations 69; prints 77" in problems[0]
+
+
+def test_the_refinement_levels_are_matched_level_by_level():
+    """Several lines start with ``level``: each is compared with the same level's line."""
+    quoted = ["level 0       2754 variables, 0 segments refined: optimal, CoT 3.527, 223 it",
+              "level 1       3498 variables, 11 segments refined: optimal, CoT 3.816, 34 it"]
+    assert check.diff_lines(quoted, list(quoted)) == []
+    moved = [quoted[0], quoted[1].replace("3.816", "3.9")]
+    assert len(check.diff_lines(quoted, moved)) == 1
+    assert len(check.diff_lines(quoted, quoted[:1])) == 1  # a level the run did not print

@@ -137,7 +137,7 @@ def test_spearman_with_ties():
     assert spearman([1, 2, 3, 4], [1, 2, 2, 3]) == pytest.approx(0.9486832980505138)
 
 
-BASE = {"runs": {"a": {"spec": "runs/nominal.toml"}},
+BASE = {"runs": {"a": {"spec": "runs/paper/nominal.toml"}},
         "sweeps": {"s": {"spec": "runs/jump_height.toml", "x": "task.jump_height"}}}
 GOOD = {"id": "c-1", "words": "The paper's words.", "where": "Sec. I", "paper": 1.0,
         "measure": {"run": "a", "field": "cot"}, "compare": "approx", "tolerance": 0.1}
@@ -178,7 +178,7 @@ def test_malformed_claims_name_the_claim_and_field(change, field, words):
     ({"sweeps": {"s": {"spec": "runs/jump_height.toml"}}}, "sweeps.s.x"),
     ({"sweeps": {"s": {"spec": "runs/jump_height.toml", "x": "tsak.jump_height"}}},
      "sweeps.s.x"),
-    ({"runs": {"a": {"spec": "runs/nominal.toml", "warm_from": "b"}}}, "runs.a.warm_from"),
+    ({"runs": {"a": {"spec": "runs/paper/nominal.toml", "warm_from": "b"}}}, "runs.a.warm_from"),
     ({"version": 2}, "version"),
 ])
 def test_malformed_files_name_the_field(data, field):

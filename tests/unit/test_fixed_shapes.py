@@ -26,6 +26,6 @@ def test_a_shape_on_a_held_segment_gets_no_wall_row():
 
 
 def test_shapes_that_move_keep_their_rows():
-    ph = _phases("runs/nominal.toml")  # the tail model: the foot is a pin, the tail slides
+    ph = _phases("runs/paper/nominal.toml")  # the tail model: the foot is a pin, the tail slides
     for name in ("push", "landing"):
         assert set(ph[name].clearance) == {"hip", "knee", "tail_joint", "ellipse:body"}

@@ -14,12 +14,12 @@ SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
 
 
 def _tags(sets, kind):
-    pb = Problem(load_spec("runs/nominal.toml", SMALL + sets))
+    pb = Problem(load_spec("runs/paper/nominal.toml", SMALL + sets))
     return [c.tag for c in pb.structure.constraints if c.kind == kind]
 
 
 def _shooting(tmp_path, *opts):
-    text = open("runs/nominal.toml").read().replace(
+    text = open("runs/paper/nominal.toml").read().replace(
         'name = "collocation"\ndegree = 3\npoints = "legendre"',
         'name = "multiple_shooting"\n' + "\n".join(opts))
     f = tmp_path / "ms.toml"

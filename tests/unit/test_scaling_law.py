@@ -13,7 +13,7 @@ from climbopt.studies import scaling
 from climbopt.studies.scaling_study import load
 from climbopt.units import UnitSystem
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 
 
 def _items(law: str, s: float) -> dict[str, float]:

@@ -37,6 +37,19 @@ def test_spec_is_frozen():
 def test_nominal_spec_file_loads():
     s = load_spec("runs/nominal.toml")
     assert s.experiment.name == "nominal" and s.limits.force_min == {"tail_x": 1e-6}
+    assert s.limits.power_at == "link"
+
+
+def test_the_main_job_is_the_printed_reading_with_power_at_the_link():
+    """runs/nominal.toml and the printed reading (runs/paper/nominal.toml, the study's base)
+    differ in the power reading alone (and their experiment's name)."""
+    main, printed = load_spec("runs/nominal.toml"), load_spec("runs/paper/nominal.toml")
+    assert printed.limits.power_at == "motor" and printed.experiment.name == "nominal-printed"
+    a, b = main.to_dict(), printed.to_dict()
+    for d in (a, b):
+        d.pop("experiment")
+    b["limits"]["power_at"] = "link"
+    assert a == b
 
 
 def test_unknown_section():
@@ -178,3 +191,15 @@ def test_missing_file(tmp_path):
 def test_spec_hash_ignores_experiment_name():
     a, b = validate({"experiment": {"name": "a"}}), validate({"experiment": {"name": "b"}})
     assert a.hash() == b.hash() != validate({"task": {"jump_height": 0.05}}).hash()
+
+
+def test_spec_hash_ignores_the_solvers_time_budget():
+    """``backend.options.max_wall_time`` / ``max_cpu_time`` bound how long a solve may take, not
+    the problem: a study may add them without losing the points it has (the resume key), and a
+    point that ran out of time is solved again only under a larger budget (sweep resume)."""
+    base = validate({"backend": {"options": {"max_iter": 2000}}})
+    for key in ("max_wall_time", "max_cpu_time"):
+        timed = validate({"backend": {"options": {"max_iter": 2000, key: 600.0}}})
+        assert timed.hash() == base.hash()
+        assert timed.to_dict()["backend"]["options"][key] == 600.0  # still recorded
+    assert validate({"backend": {"options": {"max_iter": 100}}}).hash() != base.hash()

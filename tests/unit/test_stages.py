@@ -13,7 +13,7 @@ from climbopt.problem.resolve import validate
 from climbopt.problem.spec import apply_overrides, read_toml
 from climbopt.runs.problem import Problem
 
-NOMINAL = "runs/nominal.toml"
+NOMINAL = "runs/paper/nominal.toml"
 SMALL = ["phases.segments=3", "task.jump_height=0.04", "task.stride_time=0.14"]
 
 

@@ -15,3 +15,13 @@ def test_exit_codes():
     for status in STATUSES[1:]:
         assert exit_code(status) == 3, status
     assert exit_code("something new") == 3  # anything not optimal is not a success
+
+
+def test_ipopt_time_limits_are_out_of_budget():
+    """IPOPT's CPU and wall-clock limits end a solve like its iteration limit: no solution within
+    the budget (``max_iterations``), not a failure to re-run."""
+    from climbopt_plugins.backends.ipopt import from_ipopt
+
+    for rs in ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
+               "Maximum_WallTime_Exceeded"):
+        assert from_ipopt(rs) == ("max_iterations", False), rs

@@ -46,7 +46,8 @@ compare = "at_least"
 
 
 def _study(tmp_path, body: str) -> Path:
-    (tmp_path / "claims.toml").write_text(CLAIMS.format(spec=ROOT / "runs" / "nominal.toml"))
+    printed = ROOT / "runs" / "paper" / "nominal.toml"
+    (tmp_path / "claims.toml").write_text(CLAIMS.format(spec=printed))
     p = tmp_path / "study.toml"
     p.write_text('version = 1\nclaims = "claims.toml"\n' + body)
     return p

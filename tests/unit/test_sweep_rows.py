@@ -93,3 +93,26 @@ def test_report_sweep_table_reads_empty_values():
     assert lines[-3] == "| 0.03 | optimal | 1.5 | 12 | 0.5 | 1e-05 |"
     assert lines[-2] == "| 0.12 | infeasible |  | 40 | 0.9 |  |"
     assert lines[-1] == "| 0.2 | killed |  |  |  |  |"
+
+
+def test_a_point_out_of_time_is_re_run_only_under_a_larger_budget():
+    """Resume reuses a finished point by its spec hash, which leaves out the solver's time
+    budget; a point that ran out of its budget (``max_iterations``) is solved again when the
+    budget has grown, and only then."""
+    from climbopt.problem.resolve import validate
+    from climbopt.studies.sweep import needs_more_time
+
+    def spec(**opts):
+        return validate({"backend": {"options": {"max_iter": 2000, **opts}}})
+
+    def saved(status, **opts):
+        return {"status": status, "spec": spec(**opts).to_dict()}
+
+    out = saved("max_iterations", max_wall_time=600.0)
+    assert needs_more_time(out, spec(max_wall_time=1200.0))
+    assert needs_more_time(out, spec())  # no budget at all is the largest
+    assert not needs_more_time(out, spec(max_wall_time=600.0))
+    assert not needs_more_time(out, spec(max_wall_time=300.0))
+    for status in ("optimal", "infeasible"):  # a result within the budget stands
+        assert not needs_more_time(saved(status, max_wall_time=600.0), spec())
+    assert not needs_more_time(saved("max_iterations"), spec(max_wall_time=600.0))

@@ -43,6 +43,7 @@ _IPOPT = {
     "Not_Enough_Degrees_Of_Freedom": ("infeasible", False),
     "Maximum_Iterations_Exceeded": ("max_iterations", False),
     "Maximum_CpuTime_Exceeded": ("max_iterations", False),
+    "Maximum_WallTime_Exceeded": ("max_iterations", False),
 }
 
 
