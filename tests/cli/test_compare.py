@@ -63,7 +63,7 @@ def test_compare_tracks_parent_and_children(tmp_path, monkeypatch):
                  "--transcriptions", "collocation", "--backends", "casadi,pyomo", *SMALL])
     assert code == 0
     c = client()
-    exp = c.get_experiment_by_name("nominal")
+    exp = c.get_experiment_by_name("nominal-printed")
     runs = c.search_runs([exp.experiment_id])
     parents = [r for r in runs if r.data.tags.get("climbopt.kind") == "compare"]
     assert len(parents) == 1

@@ -202,8 +202,8 @@ def test_tracked_run_is_named_by_its_overrides(tmp_path, monkeypatch):
     assert main(["run", NOMINAL, "--no-figures", "--quiet", "--out", str(tmp_path / "t"),
                  *SMALL]) == 0
     c = client(uri)
-    runs = c.search_runs([c.get_experiment_by_name("nominal").experiment_id])
-    assert runs[0].info.run_name == ("nominal: segments=3, jump_height=0.04, "
+    runs = c.search_runs([c.get_experiment_by_name("nominal-printed").experiment_id])
+    assert runs[0].info.run_name == ("nominal-printed: segments=3, jump_height=0.04, "
                                      "stride_time=0.14, mesh=paper, strategy=default")
     assert runs[0].data.tags["climbopt.folder"] == str(tmp_path / "t")
 

@@ -14,7 +14,8 @@ from climbopt.runs.problem import Problem
 from climbopt.testing.fixtures import PAPER_NOMINAL_SETS, cli_sets
 
 NOMINAL = "runs/paper/nominal.toml"
-# the paper's reading of the nominal climb, one fast solve (the certified main job: test_main_job)
+# the paper's reading of the nominal climb, one fast solve (the certified main job:
+# tests/integration/test_certify.py, marked slow)
 PAPER = cli_sets(PAPER_NOMINAL_SETS)
 
 
@@ -27,7 +28,7 @@ def store(tmp_path, monkeypatch):
     return client(uri)
 
 
-def _runs(c, name="nominal"):
+def _runs(c, name="nominal-printed"):
     exp = c.get_experiment_by_name(name)
     return [] if exp is None else c.search_runs([exp.experiment_id])
 
