@@ -185,8 +185,12 @@ class Assembly(LimitRows):
                 ends = [covered(out.points, 0.0), covered(out.points, 1.0)]
                 if ocp.spec.limits.piece_starts:
                     self.piece_start(stage, ph, q, qd, tau, *ends[0])
+                # a point on the lift-off node has the lift-off's forces (zero, or bounded by the
+                # lift-off rows): its own rows would contradict or repeat them
+                held = self.liftoff_held(ph) if k + 1 == M and ph.released else ()
                 for j, pt in enumerate(out.points):
-                    self.point_constraints(stage, ph, j, pt, tau, h)
+                    self.point_constraints(stage, ph, j, pt, tau, h,
+                                           held if abs(pt.frac - 1.0) < 1e-12 else ())
                 q_prev = q
                 q, qd = self.node(iph, ph, k + 1)
                 if ocp.spec.limits.piece_ends:
@@ -234,11 +238,13 @@ class Assembly(LimitRows):
                    stage.index, -tmax, tmax)
         return tau
 
-    def point_constraints(self, stage: Stage, ph: PhaseOCP, j: int, pt: InteriorPoint, tau, h):
+    def point_constraints(self, stage: Stage, ph: PhaseOCP, j: int, pt: InteriorPoint, tau, h,
+                          held: tuple[str, ...] = ()):
         """Everything imposed at one interior point ``pt`` of a segment: the slacks of eq. 17
         (s+ - s- = tau_i qd_i, s+, s- >= 0), the power limit (:meth:`power_bound`), the
-        contact-force bounds (:meth:`force_rows`), the wall clearance of the free wall points,
-        and the point's quadrature entry (weight h B_j)."""
+        contact-force bounds (:meth:`force_rows`; none for the contacts in ``held``, whose
+        forces other rows hold there), the wall clearance of the free wall points, and the
+        point's quadrature entry (weight h B_j)."""
         ocp = self.ocp
         m = ocp.model
         act, nact = m.sym.act_index, len(m.actuated)
@@ -257,7 +263,7 @@ class Assembly(LimitRows):
                              pmax if per and two_sided else np.inf)
         self.power_bound(stage, ph, tagp, pt.qd, tau, frac, (sp, sm) if motor else None)
         if pt.lam is not None:
-            self.force_rows(stage, ph, pt.lam, tagp)
+            self.force_rows(stage, ph, pt.lam, tagp, skip=held)
         self.wall(stage, ph, pt.q, tagp)
         stage.quad.append(QuadPoint(s, stage.phase, k, h * pt.weight, pt.q, pt.qd, tau, sp, sm))
 
@@ -353,6 +359,11 @@ class Assembly(LimitRows):
                     ocp.contact_units(ph.added, "value"), stage.index)
         stage.end = Node(iph, 0, q, qd_plus)
         return qd_plus
+
+    def liftoff_held(self, ph: PhaseOCP) -> tuple[str, ...]:
+        """The contacts whose forces the lift-off rows (:meth:`liftoff`) hold at the phase's
+        last node: the released ones (zero), or every one (``"free"``: their bounds)."""
+        return tuple(ph.released) if ph.liftoff == "zero" else tuple(ph.contacts)
 
     def liftoff(self, stage: Stage, ph: PhaseOCP, q, qd, tau):
         """At the phase's last node, with the last segment's torque (eq. 10 solved there): the

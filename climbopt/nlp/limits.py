@@ -78,18 +78,23 @@ class LimitRows:
         pw = self.backend.apply(m.sym.link_power(), qd, tau, self.p)
         return [pw[i] for i in range(nact)]
 
-    def force_rows(self, stage: Stage, ph: PhaseOCP, lam, tag: str):
+    def force_rows(self, stage: Stage, ph: PhaseOCP, lam, tag: str, skip: tuple[str, ...] = ()):
         """The contact-force bounds (``limits.force_min``, ``force_max``) and friction cones
-        (``limits.friction``: mu lam_n -+ lam_t >= 0) on one point's forces ``lam``."""
+        (``limits.friction``: mu lam_n -+ lam_t >= 0) on one point's forces ``lam``, but none
+        on the contacts in ``skip`` (nor a cone with one of them)."""
         ocp, s = self.ocp, stage.index
         cx = ocp.contact_units(ph.contacts, "force")
         for ic, c in enumerate(ph.contacts):
+            if c in skip:
+                continue
             lo, hi = ocp.force_min.get(c, -np.inf), ocp.force_max.get(c, np.inf)
             if np.isfinite(lo) or np.isfinite(hi):
                 fu = ocp.f(cx[ic])
                 self.impose(lam[ic], 1, f"{tag}/force/{c}", "force", ph.name, [cx[ic]], s,
                             lo / fu, hi / fu)
         for mu, i_n, i_t in ocp.cones(ph.contacts):
+            if ph.contacts[i_n] in skip or ph.contacts[i_t] in skip:
+                continue
             for side, sign in (("+", 1.0), ("-", -1.0)):
                 self.impose(mu * lam[i_n] - sign * lam[i_t], 1,
                             f"{tag}/friction/{ph.contacts[i_n]}{side}", "force", ph.name, ["N"],

@@ -203,7 +203,8 @@ def test_tracked_run_is_named_by_its_overrides(tmp_path, monkeypatch):
                  *SMALL]) == 0
     c = client(uri)
     runs = c.search_runs([c.get_experiment_by_name("nominal-printed").experiment_id])
-    assert runs[0].info.run_name == ("nominal-printed: segments=3, jump_height=0.04, "
+    # named by the spec file's stem (runs/paper/nominal.toml), filed under its experiment
+    assert runs[0].info.run_name == ("nominal: segments=3, jump_height=0.04, "
                                      "stride_time=0.14, mesh=paper, strategy=default")
     assert runs[0].data.tags["climbopt.folder"] == str(tmp_path / "t")
 

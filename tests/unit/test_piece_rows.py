@@ -46,3 +46,26 @@ def test_a_transcription_point_at_a_piece_end_holds_it(tmp_path, opts, start, en
     tags = [c.tag for c in pb.structure.constraints if c.kind == "power"]
     assert any("/start/power" in t for t in tags) == start
     assert any("/end/power" in t for t in tags) == end
+
+
+@pytest.mark.parametrize("sets,opts", [
+    (['transcription.points="radau"'], None),  # Radau collocation: its last point is c = 1
+    ([], ['integrator = "irk"', "order = 3"]),  # shooting on Radau IIA substeps
+])
+@pytest.mark.parametrize("liftoff", ["zero", "free"])
+def test_no_force_rows_at_a_point_on_the_liftoff_node(tmp_path, sets, opts, liftoff):
+    """A transcription point that sits on the lift-off node (the last push piece's end) has the
+    lift-off's forces: they are zero there (``liftoff = "zero"``, against the tail's
+    force_min > 0 a contradiction) or bounded by the lift-off rows (``"free"``, a second copy).
+    Its own force rows are left out; every other point of the piece keeps them."""
+    path = _shooting(tmp_path, *opts) if opts else "runs/paper/nominal.toml"
+    pb = Problem(load_spec(path, SMALL + sets + [f'phases.liftoff="{liftoff}"']))
+    last = [c.tag for c in pb.structure.constraints
+            if c.kind == "force" and c.tag.startswith("push/2/")]
+    on_node = [c for c in pb.structure.stages if c.phase == 0 and c.seg == 2]
+    assert last, "the last push piece keeps force rows at its other points"
+    points = sorted({t.split("/")[2] for t in last if t.split("/")[2].isdigit()})
+    assert points, last
+    n_points = len(pb.structure.stages[on_node[0].index].quad)
+    assert str(n_points - 1) not in points  # the point on the node (the piece's last)
+    assert str(n_points - 2) in points
