@@ -211,7 +211,6 @@ def test_the_main_job_is_certified_out_of_the_wall():
     problem, sol = certify(spec)
     s, acc = sol.summary, spec.accuracy
     assert s["status"] == "optimal" and s["certified"] is True, s["accuracy"]
-    assert s["penetration_m"] <= acc.wall
     solved = [g for g in s["guesses"] if g["status"] == "optimal"]
     kept = next(g for g in s["guesses"] if g["best"])
     assert kept["cot"] == min(g["cot"] for g in solved)  # at level 0, before refinement
@@ -220,3 +219,4 @@ def test_the_main_job_is_certified_out_of_the_wall():
     assert ver["power_load_resim"] <= (1 + acc.power) * spec.limits.power_max
     assert ver["force_excess_resim"] <= acc.force
     assert ver["resim_error_rate"] < 10 * acc.joint_rate
+    assert ver["penetration_m"] <= acc.wall  # no declared shape in the wall along the motion
