@@ -94,11 +94,12 @@ def design_x(x: np.ndarray, summary: dict, st: StageStructure) -> np.ndarray:
     return np.concatenate([head, rest])
 
 
-def warm_start_from(sol, problem) -> dict | None:
+def warm_start_from(sol, problem) -> dict:
     """A warm start from a saved solution: the NLP vectors, multipliers included, where the
     NLPs match in size (x alone where they differ only in their design variables:
     :func:`design_x`); otherwise the saved nodes interpolated onto this mesh (per phase, by the
-    fraction of the phase's duration) as the initial guess."""
+    fraction of the phase's duration) as the backend's initial values, and an empty warm start
+    (start there: ``initial_guess.strategy`` does not replace it with its own guesses)."""
     a = sol.arrays
     backend, st, ocp = problem.backend, problem.structure, problem.ocp
     saved = list(sol.summary.get("design") or {})
@@ -132,7 +133,7 @@ def warm_start_from(sol, problem) -> dict | None:
             if set(st.design.names) <= set(saved):
                 backend.set_initial(v.handle, [ocp.units.to_internal(saved[n], u) for n, u
                                                in zip(st.design.names, st.design.units)])
-    return None
+    return {}  # the initial values set above are the start
 
 
 def interpolate_point(src: StageStructure, x_src: np.ndarray, dst: StageStructure
