@@ -2,8 +2,8 @@
 each level's CoT, iterations, variables, seconds and worst figures.
 
     .venv/bin/python bench/bench_certify.py                 # every point below
-    .venv/bin/python bench/bench_certify.py --only nominal  # small, 40mm, nominal, printed,
-                                                            # paper-wall
+    .venv/bin/python bench/bench_certify.py --only nominal  # or small, 40mm, printed,
+                                                            # paper-wall (repeatable)
     .venv/bin/python bench/bench_certify.py --set initial_guess.strategy=default
 
 Every point runs with the defaults (certified, every shape out of the wall, bounds at each

@@ -7,7 +7,8 @@ the rows that carry the smallest one, and the largest multipliers with their row
     .venv/bin/python bench/bench_regularity.py --set transcription.intervals=2
     .venv/bin/python bench/bench_regularity.py --set 'transcription.points="radau"'
 
-A row or bound is active when it is an equality or its multiplier exceeds 1e-6 of the largest.
+A row or bound is active as the sensitivities take it (``climbopt.runs.kkt.active_set``): an
+equality, or a multiplier above 1e-6 of the largest.
 Prints plain text; nothing is written or tracked.
 """
 
@@ -25,7 +26,7 @@ SMALL = ["accuracy.mesh=paper", "initial_guess.strategy=default", "phases.segmen
 
 def main(argv=None) -> None:
     from climbopt.problem.resolve import load_spec
-    from climbopt.runs.kkt import _active_bound, parts_at
+    from climbopt.runs.kkt import active_set, parts_at
     from climbopt.runs.problem import Problem
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -41,11 +42,7 @@ def main(argv=None) -> None:
     x, lam_x, lam_g = (np.asarray(sol.arrays[k], float)
                        for k in ("nlp_x", "nlp_lam_x", "nlp_lam_g"))
     parts = parts_at(pb, x, lam_g, second=True)
-    scale = 1e-6 * max(1.0, np.abs(lam_g).max(), np.abs(lam_x).max())
-    rows = ((parts["lbg"] == parts["ubg"]) | (np.abs(lam_g) > scale)) \
-        & np.isfinite(_active_bound(parts["lbg"], parts["ubg"], lam_g))
-    fixed = ((parts["lbx"] == parts["ubx"]) | (np.abs(lam_x) > scale)) \
-        & np.isfinite(_active_bound(parts["lbx"], parts["ubx"], lam_x))
+    rows, fixed = active_set(parts, lam_x, lam_g)  # the sensitivities' active set
     J = parts["J"].tocsr()[rows][:, ~fixed].toarray()
     U, S, _ = np.linalg.svd(J, full_matrices=False)
     tag = {r: c.tag for c in pb.structure.constraints if c.rows is not None for r in c.rows}

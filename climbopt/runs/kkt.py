@@ -48,6 +48,18 @@ def _active_bound(lb, ub, lam):
     return np.where(lam > 0, ub, lb)
 
 
+def active_set(parts: dict[str, Any], lam_x, lam_g) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B): the active rows (equalities, and inequalities whose multiplier exceeds ACTIVE of
+    the largest) and the variables held at a bound, of KKT ``parts`` at these multipliers."""
+    lam_x, lam_g = np.asarray(lam_x, float), np.asarray(lam_g, float)
+    scale = ACTIVE * max(1.0, np.abs(lam_g).max(initial=0.0), np.abs(lam_x).max(initial=0.0))
+    bg = _active_bound(parts["lbg"], parts["ubg"], lam_g)
+    A = ((parts["lbg"] == parts["ubg"]) | (np.abs(lam_g) > scale)) & np.isfinite(bg)
+    bx = _active_bound(parts["lbx"], parts["ubx"], lam_x)
+    B = ((parts["lbx"] == parts["ubx"]) | (np.abs(lam_x) > scale)) & np.isfinite(bx)
+    return A, B
+
+
 @dataclass
 class KKT:
     """The factorised KKT matrix of one optimum and its active set."""
@@ -65,12 +77,7 @@ class KKT:
     def at(cls, problem, x, lam_x, lam_g) -> KKT:
         base = parts_at(problem, x, lam_g, second=True)
         lam_x, lam_g = np.asarray(lam_x, float), np.asarray(lam_g, float)
-        scale = ACTIVE * max(1.0, np.abs(lam_g).max(initial=0.0),
-                             np.abs(lam_x).max(initial=0.0))
-        bg = _active_bound(base["lbg"], base["ubg"], lam_g)
-        A = ((base["lbg"] == base["ubg"]) | (np.abs(lam_g) > scale)) & np.isfinite(bg)
-        bx = _active_bound(base["lbx"], base["ubx"], lam_x)
-        B = ((base["lbx"] == base["ubx"]) | (np.abs(lam_x) > scale)) & np.isfinite(bx)
+        A, B = active_set(base, lam_x, lam_g)
         F = ~B
         H, J = base["H"].tocsr(), base["J"].tocsr()
         HFF, JAF = H[F][:, F], J[A][:, F]

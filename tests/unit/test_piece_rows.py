@@ -62,10 +62,10 @@ def test_no_force_rows_at_a_point_on_the_liftoff_node(tmp_path, sets, opts, lift
     pb = Problem(load_spec(path, SMALL + sets + [f'phases.liftoff="{liftoff}"']))
     last = [c.tag for c in pb.structure.constraints
             if c.kind == "force" and c.tag.startswith("push/2/")]
-    on_node = [c for c in pb.structure.stages if c.phase == 0 and c.seg == 2]
+    piece = next(st for st in pb.structure.stages if st.phase == 0 and st.seg == 2)
     assert last, "the last push piece keeps force rows at its other points"
     points = sorted({t.split("/")[2] for t in last if t.split("/")[2].isdigit()})
     assert points, last
-    n_points = len(pb.structure.stages[on_node[0].index].quad)
+    n_points = len(piece.quad)
     assert str(n_points - 1) not in points  # the point on the node (the piece's last)
     assert str(n_points - 2) in points
