@@ -1,8 +1,9 @@
-"""The many-substep stall and the zero-force lift-off (docs/accuracy.md, "Multiple shooting at
-many substeps"): IPOPT's iterations on the small fixture (the paper's reading, 3 torque pieces a
-phase, dy = 40 mm, the default guess, at most 400 iterations) as the state resolution under each
-torque piece is refined, with the paper's lift-off (every released contact force zero at the
-first stance's last node) and with ``phases.liftoff = "free"``.
+"""The many-substep stall (docs/accuracy.md, "Multiple shooting at many substeps"): IPOPT's
+iterations on the small fixture (the paper's reading, 3 torque pieces a phase, dy = 40 mm, the
+default guess, at most 400 iterations) as the state resolution under each torque piece is
+refined: with the paper's lift-off (every released contact force zero at the first stance's
+last node), with ``phases.liftoff = "free"``, and with the push's duration held
+(``phases.durations``) at the one the coarsest resolution chose, the rest as before.
 
     .venv/bin/python bench/bench_liftoff.py                    # shooting 2/4/8, collocation 1/2/4
     .venv/bin/python bench/bench_liftoff.py --only shooting
@@ -44,19 +45,25 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", choices=sorted(ROWS))
     args = ap.parse_args()
-    print("| transcription | lift-off | resolution | status | CoT | iterations | solve s |")
+    print("| transcription | variant | resolution | status | CoT | iterations | solve s |")
     print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for kind, (field, levels) in ROWS.items():
             if args.only and kind != args.only:
                 continue
             path = spec_path(kind, Path(tmp))
-            for liftoff in ("zero", "free"):
+            push = None  # the push's duration at the coarsest resolution, lift-off "zero"
+            for variant in ("zero", "free", "held"):
                 for n in levels:
+                    extra = {"zero": [], "free": ['phases.liftoff="free"'],
+                             "held": [f"phases.durations={{push={push!r}}}"]}[variant]
                     t0 = time.perf_counter()
-                    sets = [*SMALL, f"{field}={n}", f'phases.liftoff="{liftoff}"']
-                    s = Problem(load_spec(path, sets)).solve().summary
-                    print(f"| {kind} | {liftoff} | {field.split('.')[1]} {n} | {s['status']} | "
+                    s = Problem(load_spec(path, [*SMALL, f"{field}={n}", *extra])).solve().summary
+                    if push is None:
+                        push = s["phases"][0]["duration"]
+                    label = {"zero": "lift-off zero", "free": "lift-off free",
+                             "held": f"push held at {push * 1e3:.3f} ms"}[variant]
+                    print(f"| {kind} | {label} | {field.split('.')[1]} {n} | {s['status']} | "
                           f"{s['cot']:.4g} | {s['iterations']} | "
                           f"{time.perf_counter() - t0:.1f} |", flush=True)
 

@@ -220,10 +220,14 @@ class Assembly(LimitRows):
     # -- pieces -----------------------------------------------------------------------------------
     def step_bounds(self, ph: PhaseOCP) -> tuple[float, float, float]:
         """(lower, upper, initial) bound of a phase's step h, internal units: at least 1 % of
-        the mean step dt / (all segments), at most the whole stride in this phase."""
+        the mean step dt / (all segments), at most the whole stride in this phase; all three
+        the held duration's step where ``phases.durations`` holds it."""
         ocp = self.ocp
+        if ph.duration is not None:
+            h = ocp.step_guess(ph)
+            return h, h, h
         mean = ocp.dt / sum(q.segments for q in ocp.phases)
-        return 0.01 * mean, ocp.dt_bounds[1] / ph.segments, mean
+        return 0.01 * mean, ocp.dt_bounds[1] / ph.segments, ocp.step_guess(ph)
 
     def torque(self, stage: Stage, ph: PhaseOCP):
         """The segment's piecewise-constant torque tau, bounded by |tau_i| <= tau_max."""

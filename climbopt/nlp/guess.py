@@ -67,16 +67,16 @@ def strategies(strategy: str) -> list[str]:
 
 def apply_guess(strategy: str, st: StageStructure, backend) -> None:
     """Set the initial value of every node and interior state (role q / qd) from the
-    strategy's path at its place in time, and every phase's step h to dt / (all segments)."""
+    strategy's path at its place in time, and every phase's step h to dt / (all segments), or
+    its held duration's step (``phases.durations``; the others then share what is left)."""
     path = STRATEGIES[strategy]
     ocp = st.ocp
-    total = st.total_segments()
     for v in st.variables:
         if v.role in ("q", "qd"):
             q, qd = path(st, v.phase, v.frac)
             backend.set_initial(v.handle, q if v.role == "q" else qd)
-        elif v.role == "h":
-            backend.set_initial(v.handle, ocp.dt / total)
+        elif v.role == "h":  # dt / total, less what held durations take (OCP.step_guess)
+            backend.set_initial(v.handle, ocp.step_guess(ocp.phases[v.phase]))
 
 
 def design_x(x: np.ndarray, summary: dict, st: StageStructure) -> np.ndarray:

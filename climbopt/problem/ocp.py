@@ -32,6 +32,8 @@ class PhaseOCP:
     #: how the released contacts lift off at the phase's end (PhaseDef.liftoff): "zero", every
     #: contact force zero there; "free", the forces there only within their bounds
     liftoff: str = "zero"
+    #: the phase's duration held fixed (s, ``phases.durations``); None: the optimiser's choice
+    duration: float | None = None
 
 
 @dataclass
@@ -98,6 +100,16 @@ class OCP:
             return self.dt, self.dt
         return t.stride_time_min / self.f("s"), t.stride_time_max / self.f("s")
 
+    def step_guess(self, ph: PhaseOCP) -> float:
+        """A phase's step h, internal units, before any solve: its held duration over its
+        segments, else the stride time the held phases leave shared equally over the
+        others' segments (dt / all segments when none is held)."""
+        if ph.duration is not None:
+            return ph.duration / ph.segments / self.f("s")
+        held = sum(p.duration for p in self.phases if p.duration is not None)
+        free = sum(p.segments for p in self.phases if p.duration is None)
+        return (self.dt - held / self.f("s")) / free
+
     @property
     def m0(self) -> float:
         return self.model.total_mass
@@ -149,7 +161,8 @@ def build_ocp(spec: Spec, model: Model, phase_defs) -> OCP:
             released=tuple(c for c in cons if c not in nxt),
             free_wall_points=tuple(w for w in model.wall_points if w not in held_points),
             clearance=clearance(spec, model, held_points, cons, q0),
-            liftoff=getattr(pd, "liftoff", "zero")))
+            liftoff=getattr(pd, "liftoff", "zero"),
+            duration=(spec.phases.durations or {}).get(pd.name)))
     return OCP(spec, model, phases, UnitSystem.for_mass(model.total_mass))
 
 

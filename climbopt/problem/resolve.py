@@ -12,6 +12,7 @@ one model.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -207,6 +208,31 @@ def _check_phases(spec: Spec, model: Model, phase_defs: tuple[PhaseDef, ...]) ->
                 raise SpecError("phases.name", f"phase {pd.name!r} of {name!r} holds contact "
                                 f"group {g!r}, which morphology {model.name!r} lacks (groups: "
                                 f"{', '.join(model.contact_groups)})")
+    _check_durations(spec, phase_defs)
+
+
+def _check_durations(spec: Spec, phase_defs: tuple[PhaseDef, ...]) -> None:
+    """``phases.durations``: phases of the sequence, each held at a positive duration (s),
+    together shorter than the stride (all of it when every phase is held)."""
+    held = spec.phases.durations or {}
+    names = [p.name for p in phase_defs]
+    for k, v in held.items():
+        if k not in names:
+            raise SpecError(f"phases.durations.{k}", f"{spec.phases.name!r} has no phase {k!r}; "
+                            f"its phases: {', '.join(names)}")
+        if not (math.isfinite(v) and v > 0):
+            raise SpecError(f"phases.durations.{k}", f"must be a duration > 0 s; got {v!r}")
+    if not held:
+        return
+    t, total = spec.task, sum(held.values())
+    lo, hi = ((t.stride_time_min, t.stride_time_max) if t.free_time
+              else (t.stride_time, t.stride_time))
+    if len(held) == len(names) and not lo - 1e-12 <= total <= hi + 1e-12:
+        raise SpecError("phases.durations", f"every phase is held, so they must add up to the "
+                        f"stride time ({lo:g}..{hi:g} s); they add up to {total:g} s")
+    if len(held) < len(names) and total >= hi:
+        raise SpecError("phases.durations", f"the held phases take {total:g} s, leaving no time "
+                        f"for the others within the stride time (at most {hi:g} s)")
 
 
 def validate(data: dict[str, Any], base_dir: Path | None = None) -> Spec:

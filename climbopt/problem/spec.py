@@ -114,6 +114,9 @@ class PhasesSpec:
     name: str = "stance-flight-stance"
     segments: int | tuple[int, ...] = 10
     options: Any = None
+    #: durations held fixed, s, by phase name (e.g. {push = 0.0085}); the others stay free
+    #: (checked against the phase sequence in climbopt.problem.ocp.held_durations)
+    durations: dict[str, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -179,6 +182,8 @@ class Spec:
         d["morphology"].update(d["morphology"].pop("options") or {})
         ph = d["phases"]
         d["phases"] = {"name": ph["name"], "segments": ph["segments"], **(ph["options"] or {})}
+        if ph["durations"] is not None:  # absent when not held: every earlier spec keeps its hash
+            d["phases"]["durations"] = ph["durations"]
         ig = d.pop("initial_guess")
         d["initial_guess"] = {"strategy": ig["strategy"]}
         if ig["from_run"] is not None:
@@ -324,10 +329,13 @@ def parse(data: dict[str, Any], base_dir: Path | None = None) -> Spec:
     pt = _table(data, "phases")
     ph_name = pt.pop("name", "stance-flight-stance")
     segments = pt.pop("segments", 10)
+    durations = pt.pop("durations", None)
     pcls = _lookup("phases", ph_name, "phases.name")
     ph_opts = opt.build(pcls.Options, pt, "phases")
     segments = opt.check_value(segments, int | tuple[int, ...], "phases.segments")
-    phases = PhasesSpec(ph_name, segments, ph_opts)
+    if durations is not None:
+        durations = opt.check_value(durations, dict[str, float], "phases.durations")
+    phases = PhasesSpec(ph_name, segments, ph_opts, durations)
 
     o_name, _, o_opts = _plugin_section(data, "objective", "objective", "cot")
     t_name, _, t_opts = _plugin_section(data, "transcription", "transcription", "collocation")

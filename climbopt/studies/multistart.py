@@ -24,11 +24,15 @@ COLUMNS = ("guess", "status", "success", "cot", "objective", "iterations", "solv
 
 
 def solve_guess(spec, strategy: str, folder: str) -> dict[str, Any]:
-    """Worker: ``spec`` from the named cold start ``strategy``; returns its summary."""
+    """Worker: ``spec`` from the named cold start ``strategy``, on its first level only (not
+    certified: the NLP a certified run starts on, so that the run warm-started from the best
+    guess gets its multipliers too, and refines once, not once per guess); returns its
+    summary."""
     from climbopt.runs.runner import run
 
     spec = replace(spec, initial_guess=replace(spec.initial_guess, strategy=strategy,
-                                               from_run=None))
+                                               from_run=None),
+                   accuracy=replace(spec.accuracy, certify=False))
     sol, _ = run(spec, out=Path(folder), track=False, figures=False, sensitivity=False)
     return _jsonable(sol.summary)
 
@@ -104,8 +108,9 @@ def parse_guesses(text: str) -> list[str]:
 def run_multistart(spec, guesses_text: str, out=None, track: bool = True,
                    figures: bool = True, progress=None, run_name: str | None = None,
                    solver_options=None, sensitivity: bool = True):
-    """``climbopt run --multistart``: every guess solved (in ``<run>/multistart``), then the run
-    itself, through the one run path, warm-started from the best optimum (cold from the spec's
+    """``climbopt run --multistart``: every guess solved on the first level (in
+    ``<run>/multistart``; :func:`solve_guess`), then the run itself, through the one run path
+    (certified under the defaults), warm-started from the best optimum (cold from the spec's
     own strategy if no guess reached one). In MLflow the run has one child per guess and
     ``multistart.csv`` among its artifacts. Returns (Solution, run folder)."""
     from climbopt.runs.runner import check_out, default_out, log_summary, run

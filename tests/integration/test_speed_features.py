@@ -4,12 +4,14 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from climbopt.mechanics import cache
 from climbopt.mechanics import derive as mechanics
@@ -145,6 +147,29 @@ def test_multistart_real_solves(tmp_path):
     assert all((tmp_path / f"guess-{g}" / "summary.json").exists() for g in ("default", "hold"))
     optimal = [r["cot"] for r in rows if r["status"] == "optimal"]
     assert rows[best]["cot"] == min(optimal)
+
+
+def test_multistart_guesses_solve_the_first_level_and_the_run_starts_warm_there(tmp_path):
+    """Each guess is solved on the NLP the certified run starts on (not certified itself), so
+    the run's first level starts from the best guess's optimum with its multipliers: a few
+    iterations, not a second cold solve (it took 209 of the best guess's 223 on the nominal
+    climb when every guess was certified and the run restarted from an interpolation)."""
+    from climbopt.problem.resolve import load_spec
+    from climbopt.studies.multistart import run_multistart
+
+    spec = load_spec(NOMINAL, ["phases.segments=3", "task.jump_height=0.04",
+                               "task.stride_time=0.14"])
+    sol, folder = run_multistart(spec, "default,hold", out=tmp_path / "run", track=False,
+                                 figures=False, sensitivity=False)
+    guesses = {r["guess"]: r for r in sol.summary["multistart"]}
+    for g in guesses:
+        s = json.loads((folder / "multistart" / f"guess-{g}" / "summary.json").read_text())
+        assert s["spec"]["accuracy"]["certify"] is False and not s.get("refinement")
+    best = next(r for r in guesses.values() if r["best"])
+    first = sol.summary["refinement"][0]
+    assert first["status"] == "optimal"
+    assert first["cot"] == pytest.approx(best["cot"], rel=1e-6)
+    assert first["iterations"] <= max(10, best["iterations"] // 4)
 
 
 def test_linear_guess_is_deterministic():

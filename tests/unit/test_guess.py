@@ -32,7 +32,8 @@ def _guess(strategy, phases, q0=Q0, q1=Q1, dt=DT):
     ocp = SimpleNamespace(phases=[SimpleNamespace(name=n, contacts=c, segments=s)
                                   for n, c, s in phases],
                           q_start=np.array(q0), q_end=np.array(q1), dt=dt,
-                          qi=lambda q: np.asarray(q, float), qdi=lambda qd: np.asarray(qd, float))
+                          qi=lambda q: np.asarray(q, float), qdi=lambda qd: np.asarray(qd, float),
+                          step_guess=lambda ph: dt / sum(s for *_, s in phases))  # none held
     st = StageStructure(ocp)
     roles = []
     for iph, (_, _, segs) in enumerate(phases):
