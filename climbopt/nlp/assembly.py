@@ -109,6 +109,13 @@ class SegmentTranscription(Transcription):
         return Assembly(self, ocp, backend, refine).run()
 
 
+def _rows(v, rows: int) -> np.ndarray:
+    """A bound (a scalar, or one value per row) as a fresh vector of ``rows`` values."""
+    if not np.ndim(v):
+        return np.full(rows, float(v))
+    return np.broadcast_to(np.asarray(v, float), (rows,)).copy()
+
+
 class Assembly(LimitRows):
     """One assembly of the multiphase NLP on one backend, recorded in ``self.st``."""
 
@@ -127,8 +134,7 @@ class Assembly(LimitRows):
         return v
 
     def impose(self, expr, rows, tag, kind, phase, units, stage, lb=0.0, ub=0.0):
-        lb = np.broadcast_to(np.asarray(lb, float), (rows,)).copy()
-        ub = np.broadcast_to(np.asarray(ub, float), (rows,)).copy()
+        lb, ub = _rows(lb, rows), _rows(ub, rows)
         self.backend.constraint(expr, lb, ub, tag=tag)
         self.st.add_constraint(tag, kind, phase, expr, lb, ub, units, True, stage)
 

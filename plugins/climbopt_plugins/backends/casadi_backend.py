@@ -134,7 +134,11 @@ _DERIVATIVE_NAMES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "
 
 
 def _vec(v, n):
-    return np.broadcast_to(np.asarray(v, float).ravel() if np.ndim(v) else float(v), (n,)).copy()
+    """``v`` (a scalar, or n values) as a fresh float vector of length n. np.full for a
+    scalar: np.broadcast_to took a fifth of an NLP's build (8907 calls, 0.56 s of 2.97 s)."""
+    if not np.ndim(v):
+        return np.full(n, float(v))
+    return np.broadcast_to(np.asarray(v, float).ravel(), (n,)).copy()
 
 
 def _np(v) -> np.ndarray:
