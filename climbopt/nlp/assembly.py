@@ -113,7 +113,8 @@ def _rows(v, rows: int) -> np.ndarray:
     """A bound (a scalar, or one value per row) as a fresh vector of ``rows`` values."""
     if not np.ndim(v):
         return np.full(rows, float(v))
-    return np.broadcast_to(np.asarray(v, float), (rows,)).copy()
+    a = np.array(v, float).ravel()  # a copy
+    return a if a.size == rows else np.broadcast_to(a, (rows,)).copy()
 
 
 class Assembly(LimitRows):

@@ -131,15 +131,67 @@ def _derivative(problem, par: Parameter, h: float, base: float, point, kkt=None
     return (up - down) / (2 * h), False, dcot
 
 
+def _envelope(spec: Spec, refine, key: str, h: float, base: float, point
+              ) -> tuple[float, bool, None]:
+    """Worker: :func:`_derivative` without the KKT route, for the parameter ``key`` of
+    ``spec``'s NLP at the state resolution ``refine`` (plain data in and out)."""
+    from types import SimpleNamespace
+
+    from climbopt.problem.resolve import resolve
+
+    par = next(p for p in parameters(spec, resolve(spec).model) if p.key == key)
+    return _derivative(SimpleNamespace(spec=spec, refine=refine), par, h, base, point)
+
+
+def _workers(n: int) -> int:
+    """Processes for ``n`` independent derivatives: the cores, but one inside a worker of a
+    sweep or multi-start (its siblings have the other cores) and one for a single one."""
+    import os
+
+    if os.environ.get("CLIMBOPT_WORKER"):
+        return 1
+    return max(1, min(n, os.cpu_count() or 1))
+
+
+def _all_derivatives(problem, pars: list[Parameter], base: float, point, factor,
+                     workers: int) -> list[Any]:
+    """(dJ*/dp, one-sided, dCoT*/dp) or the exception, for each parameter, in order. Without
+    the KKT route the rebuilds run in ``workers`` processes: each parameter's two rebuilds are
+    independent of the others'."""
+    out: list[Any] = []
+    if factor is not None or workers <= 1:
+        for par in pars:
+            try:
+                out.append(_derivative(problem, par, step(par), base, point, factor))
+            except (SpecError, ValueError) as exc:
+                out.append(exc)
+        return out
+    from climbopt.studies.executor import LocalExecutor
+
+    ex = LocalExecutor(workers)
+    try:
+        futs = [ex.submit(_envelope, problem.spec, problem.refine, par.key, step(par), base,
+                          point) for par in pars]
+        for f in futs:
+            try:
+                out.append(f.result())
+            except (SpecError, ValueError) as exc:
+                out.append(exc)
+    finally:
+        ex.shutdown()
+    return out
+
+
 def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any],
-                  kkt: bool | None = None) -> dict[str, Any]:
+                  kkt: bool | None = None, workers: int | None = None) -> dict[str, Any]:
     """The summary's sensitivity fields for an optimum of ``problem`` (its NLP's x and
     multipliers in ``arrays``): ``dobjective_d`` (dJ*/dp, SI per the parameter's unit),
     ``dcot_d`` (the CoT's: dJ*/dp where the objective is the CoT, else through dx*/dp of the
     KKT system, :mod:`climbopt.runs.kkt`), ``elasticity`` (p / J dJ*/dp, dimensionless: the
     bar chart's) and ``sensitivity`` (method, seconds, what was skipped and why). ``kkt``
     forces (True) or skips (False) the KKT route; default: where the objective is not the
-    CoT."""
+    CoT. ``workers``: processes for the rebuilds without the KKT route (default: the cores;
+    the figures do not depend on it)."""
     t0 = time.perf_counter()
     x, lam_x, lam_g = (np.asarray(arrays[k], float) for k in ("nlp_x", "nlp_lam_x", "nlp_lam_g"))
     meta: dict[str, Any] = {"method": "envelope theorem: central differences of the NLP's "
@@ -160,14 +212,15 @@ def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any
     for name in (problem.spec.design.names if problem.spec.design is not None else ()):
         meta["skipped"][f"params.{name}"] = ("a design variable, chosen by the optimiser "
                                              "([design]): dJ*/dp = 0 at an interior optimum")
-    for par in parameters(problem.spec, problem.model):
-        h = step(par)
-        try:
-            d[par.key], sided, c = _derivative(problem, par, h, base, (x, lam_x, lam_g),
-                                               factor)
-        except (SpecError, ValueError) as exc:
-            meta["skipped"][par.key] = str(exc)
+    pars = parameters(problem.spec, problem.model)
+    jobs = 1 if factor is not None else _workers(len(pars)) if workers is None else workers
+    meta["workers"] = jobs
+    results = _all_derivatives(problem, pars, base, (x, lam_x, lam_g), factor, jobs)
+    for par, res in zip(pars, results):
+        if isinstance(res, Exception):
+            meta["skipped"][par.key] = str(res)
             continue
+        d[par.key], sided, c = res
         if c is not None:
             dc[par.key] = c
         if sided:

@@ -46,6 +46,8 @@ def die_with_driver(driver: int) -> None:
             pass
     if os.getppid() != driver:  # the driver died before that
         os._exit(1)
+    # a worker's own work stays in it (climbopt.runs.sensitivity: its siblings have the cores)
+    os.environ["CLIMBOPT_WORKER"] = "1"
 
 
 class LocalExecutor:

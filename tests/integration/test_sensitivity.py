@@ -131,3 +131,16 @@ def test_a_run_writes_its_sensitivities(tmp_path):
     assert summary["elasticity"] and summary["dcot_d"]
     assert summary["sensitivity"]["units"]["limits.power_max"] == "W"
     assert (folder / "sensitivity.png").stat().st_size > 0
+
+
+def test_the_rebuilds_in_worker_processes_give_the_serial_figures(optimum):
+    """The envelope route's rebuilds run in processes (two here); every figure, the skipped
+    parameters and the one-sided ones are the serial run's, to the last bit."""
+    problem, sol = optimum
+    serial = sensitivities(problem, sol.arrays, sol.summary, workers=1)
+    parallel = sensitivities(problem, sol.arrays, sol.summary, workers=2)
+    assert serial["sensitivity"]["workers"] == 1 and parallel["sensitivity"]["workers"] == 2
+    assert parallel["dobjective_d"] == serial["dobjective_d"]
+    assert parallel["elasticity"] == serial["elasticity"]
+    for k in ("skipped", "one_sided"):
+        assert parallel["sensitivity"].get(k) == serial["sensitivity"].get(k)

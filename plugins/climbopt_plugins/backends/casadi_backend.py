@@ -134,11 +134,13 @@ _DERIVATIVE_NAMES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "
 
 
 def _vec(v, n):
-    """``v`` (a scalar, or n values) as a fresh float vector of length n. np.full for a
-    scalar: np.broadcast_to took a fifth of an NLP's build (8907 calls, 0.56 s of 2.97 s)."""
+    """``v`` (a scalar, or n values) as a fresh float vector of length n, without
+    np.broadcast_to where it is not needed: that took 7 % of the main job's run (6 s of 81 s
+    profiled, 286 000 calls, most of them in the sensitivities' rebuilds)."""
     if not np.ndim(v):
         return np.full(n, float(v))
-    return np.broadcast_to(np.asarray(v, float).ravel(), (n,)).copy()
+    a = np.array(v, float).ravel()  # a copy
+    return a if a.size == n else np.broadcast_to(a, (n,)).copy()
 
 
 def _np(v) -> np.ndarray:
