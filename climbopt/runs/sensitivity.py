@@ -158,28 +158,40 @@ def _all_derivatives(problem, pars: list[Parameter], base: float, point, factor,
     """(dJ*/dp, one-sided, dCoT*/dp) or the exception, for each parameter, in order. Without
     the KKT route the rebuilds run in ``workers`` processes: each parameter's two rebuilds are
     independent of the others'."""
-    out: list[Any] = []
     if factor is not None or workers <= 1:
+        out: list[Any] = []
         for par in pars:
             try:
                 out.append(_derivative(problem, par, step(par), base, point, factor))
             except (SpecError, ValueError) as exc:
                 out.append(exc)
         return out
+    from concurrent.futures import FIRST_COMPLETED, wait
+
     from climbopt.studies.executor import LocalExecutor
 
+    results: list[Any] = [None] * len(pars)
+    todo = list(enumerate(pars))
     ex = LocalExecutor(workers)
-    try:
-        futs = [ex.submit(_envelope, problem.spec, problem.refine, par.key, step(par), base,
-                          point) for par in pars]
-        for f in futs:
-            try:
-                out.append(f.result())
-            except (SpecError, ValueError) as exc:
-                out.append(exc)
-    finally:
-        ex.shutdown()
-    return out
+    running: dict[Any, int] = {}
+    try:  # no more jobs than workers at a time: nothing waits in loky's queue when killed
+        while todo or running:
+            while todo and len(running) < workers:
+                i, par = todo.pop(0)
+                running[ex.submit(_envelope, problem.spec, problem.refine, par.key, step(par),
+                                  base, point)] = i
+            done, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for f in done:
+                i = running.pop(f)
+                try:
+                    results[i] = f.result()
+                except (SpecError, ValueError) as exc:
+                    results[i] = exc
+    except BaseException:  # a signal (the run ends killed): stop the workers, do not wait
+        ex.shutdown(cancel=True)
+        raise
+    ex.shutdown()
+    return results
 
 
 def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any],

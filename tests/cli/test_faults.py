@@ -116,6 +116,16 @@ def test_signal_at_a_stage_ends_killed(tmp_path, stage, sig):
     assert s.get("resim_error_m", 0) < 1e300  # never CVODES's swallowed interrupt as a figure
 
 
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["int", "term"])
+def test_signal_while_the_sensitivities_run_in_worker_processes(tmp_path, sig):
+    """The sensitivities' rebuilds run in worker processes: a signal then still ends the run
+    killed (exit 3, no traceback), with no sensitivities written."""
+    code, err, _ = _signal_at(tmp_path, "sensitivity", sig, delay=1.0)
+    s = _killed_run_checks(tmp_path, code, err, "sensitivity")
+    assert "during sensitivity" in s["message"]
+    assert "dobjective_d" not in s
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["int", "term"])
 def test_signal_inside_ipopt_is_killed_not_failed(tmp_path, sig):
