@@ -143,12 +143,25 @@ def _envelope(spec: Spec, refine, key: str, h: float, base: float, point
     return _derivative(SimpleNamespace(spec=spec, refine=refine), par, h, base, point)
 
 
-def _workers(n: int) -> int:
-    """Processes for ``n`` independent derivatives: the cores, but one inside a worker of a
-    sweep or multi-start (its siblings have the other cores) and one for a single one."""
+#: rebuilds estimated to take less than this (s) in one process stay there: a worker process
+#: starts in a few seconds (imports, the model), which small NLPs do not repay
+PARALLEL_FROM = 15.0
+
+
+def _workers(n: int, build_seconds: float) -> int:
+    """Processes for ``n`` independent derivatives (2 n rebuilds of about ``build_seconds``
+    each): ``CLIMBOPT_SENSITIVITY_WORKERS`` where it is set; else the cores, but one inside a
+    worker of a sweep or multi-start (its siblings have the other cores), and one where the
+    rebuilds would take less than PARALLEL_FROM serially."""
     import os
 
-    if os.environ.get("CLIMBOPT_WORKER"):
+    given = os.environ.get("CLIMBOPT_SENSITIVITY_WORKERS", "").strip()
+    if given:  # the user's choice (a cluster node's share of cores, a test)
+        if not given.isdigit() or int(given) < 1:
+            raise SpecError("CLIMBOPT_SENSITIVITY_WORKERS", f"must be a whole number >= 1; "
+                            f"got {given!r}")
+        return min(n, int(given))
+    if os.environ.get("CLIMBOPT_WORKER") or 2 * n * build_seconds < PARALLEL_FROM:
         return 1
     return max(1, min(n, os.cpu_count() or 1))
 
@@ -202,8 +215,8 @@ def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any
     KKT system, :mod:`climbopt.runs.kkt`), ``elasticity`` (p / J dJ*/dp, dimensionless: the
     bar chart's) and ``sensitivity`` (method, seconds, what was skipped and why). ``kkt``
     forces (True) or skips (False) the KKT route; default: where the objective is not the
-    CoT. ``workers``: processes for the rebuilds without the KKT route (default: the cores;
-    the figures do not depend on it)."""
+    CoT. ``workers``: processes for the rebuilds without the KKT route (default
+    :func:`_workers`: the cores for a large NLP; the figures do not depend on it)."""
     t0 = time.perf_counter()
     x, lam_x, lam_g = (np.asarray(arrays[k], float) for k in ("nlp_x", "nlp_lam_x", "nlp_lam_g"))
     meta: dict[str, Any] = {"method": "envelope theorem: central differences of the NLP's "
@@ -225,7 +238,8 @@ def sensitivities(problem, arrays: dict[str, np.ndarray], summary: dict[str, Any
         meta["skipped"][f"params.{name}"] = ("a design variable, chosen by the optimiser "
                                              "([design]): dJ*/dp = 0 at an interior optimum")
     pars = parameters(problem.spec, problem.model)
-    jobs = 1 if factor is not None else _workers(len(pars)) if workers is None else workers
+    build = float(getattr(problem, "build_seconds", 0.0))
+    jobs = 1 if factor is not None else _workers(len(pars), build) if workers is None else workers
     meta["workers"] = jobs
     results = _all_derivatives(problem, pars, base, (x, lam_x, lam_g), factor, jobs)
     for par, res in zip(pars, results):

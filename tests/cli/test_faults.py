@@ -117,9 +117,11 @@ def test_signal_at_a_stage_ends_killed(tmp_path, stage, sig):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["int", "term"])
-def test_signal_while_the_sensitivities_run_in_worker_processes(tmp_path, sig):
-    """The sensitivities' rebuilds run in worker processes: a signal then still ends the run
-    killed (exit 3, no traceback), with no sensitivities written."""
+def test_signal_while_the_sensitivities_run_in_worker_processes(tmp_path, sig, monkeypatch):
+    """The sensitivities' rebuilds run in worker processes (forced: this NLP is small enough
+    for one): a signal then still ends the run killed (exit 3, no traceback), with no
+    sensitivities written."""
+    monkeypatch.setenv("CLIMBOPT_SENSITIVITY_WORKERS", "2")
     code, err, _ = _signal_at(tmp_path, "sensitivity", sig, delay=1.0)
     s = _killed_run_checks(tmp_path, code, err, "sensitivity")
     assert "during sensitivity" in s["message"]
