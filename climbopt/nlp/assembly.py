@@ -196,8 +196,9 @@ class Assembly(LimitRows):
                 # lift-off rows): its own rows would contradict or repeat them
                 held = self.liftoff_held(ph) if k + 1 == M and ph.released else ()
                 for j, pt in enumerate(out.points):
-                    self.point_constraints(stage, ph, j, pt, tau, h,
-                                           held if abs(pt.frac - 1.0) < 1e-12 else ())
+                    end = abs(pt.frac - 1.0) < 1e-12
+                    self.point_constraints(stage, ph, j, pt, tau, h, held if end else (),
+                                           self.end_clearance(iph, k) if end else None)
                 q_prev = q
                 q, qd = self.node(iph, ph, k + 1)
                 if ocp.spec.limits.piece_ends:
@@ -249,13 +250,29 @@ class Assembly(LimitRows):
                    stage.index, -tmax, tmax)
         return tau
 
+    def end_clearance(self, iph: int, k: int) -> tuple[str, ...]:
+        """The wall rows a transcription's point on segment ``k``'s end node needs: none where
+        the node has its own (every node inside the phase), and at the phase's last node only
+        the shapes the next phase still keeps out of the wall. The others the next phase's
+        contacts hold on the wall (the touchdown rows), and a second row on the same x makes
+        the constraints linearly dependent: on the nominal climb at 8 substeps their
+        multipliers reached 1e4 - 6e4 (docs/accuracy.md, "Multiple shooting at many
+        substeps")."""
+        ph, phases = self.ocp.phases[iph], self.ocp.phases
+        if k + 1 < ph.segments:
+            return ()
+        if iph + 1 < len(phases):
+            return tuple(w for w in ph.clearance if w in phases[iph + 1].clearance)
+        return ph.clearance
+
     def point_constraints(self, stage: Stage, ph: PhaseOCP, j: int, pt: InteriorPoint, tau, h,
-                          held: tuple[str, ...] = ()):
+                          held: tuple[str, ...] = (), clearance: tuple[str, ...] | None = None):
         """Everything imposed at one interior point ``pt`` of a segment: the slacks of eq. 17
         (s+ - s- = tau_i qd_i, s+, s- >= 0), the power limit (:meth:`power_bound`), the
         contact-force bounds (:meth:`force_rows`; none for the contacts in ``held``, whose
-        forces other rows hold there), the wall clearance of the free wall points, and the
-        point's quadrature entry (weight h B_j)."""
+        forces other rows hold there), the wall clearance of the phase's shapes (of
+        ``clearance`` instead where given: :meth:`end_clearance`), and the point's quadrature
+        entry (weight h B_j)."""
         ocp = self.ocp
         m = ocp.model
         act, nact = m.sym.act_index, len(m.actuated)
@@ -275,7 +292,7 @@ class Assembly(LimitRows):
         self.power_bound(stage, ph, tagp, pt.qd, tau, frac, (sp, sm) if motor else None)
         if pt.lam is not None:
             self.force_rows(stage, ph, pt.lam, tagp, skip=held)
-        self.wall(stage, ph, pt.q, tagp)
+        self.wall(stage, ph, pt.q, tagp, clearance)
         stage.quad.append(QuadPoint(s, stage.phase, k, h * pt.weight, pt.q, pt.qd, tau, sp, sm))
 
     def piece_start(self, stage: Stage, ph: PhaseOCP, q, qd, tau, power=True, forces=True):
@@ -323,9 +340,11 @@ class Assembly(LimitRows):
                     ["N"] * 2 + ["N m"] * (n - 2) + ocp.contact_units(ph.contacts, "rate"), s)
         return qdd, lam
 
-    def wall(self, stage: Stage, ph: PhaseOCP, q, tag: str):
-        if ph.clearance:
-            w = ph.clearance
+    def wall(self, stage: Stage, ph: PhaseOCP, q, tag: str,
+             clearance: tuple[str, ...] | None = None):
+        """x >= 0 at ``q`` for every shape the phase keeps out of the wall (``clearance``)."""
+        w = ph.clearance if clearance is None else clearance
+        if w:
             x = self.backend.apply(self.ocp.model.sym.clearance(w), q, self.p)
             self.impose(x, len(w), f"{tag}/wall", "wall", ph.name, ["m"] * len(w), stage.index,
                         0.0, np.inf)

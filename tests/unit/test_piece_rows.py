@@ -69,3 +69,35 @@ def test_no_force_rows_at_a_point_on_the_liftoff_node(tmp_path, sets, opts, lift
     n_points = len(piece.quad)
     assert str(n_points - 1) not in points  # the point on the node (the piece's last)
     assert str(n_points - 2) in points
+
+
+@pytest.mark.parametrize("sets,opts", [
+    (['transcription.points="radau"'], None),
+    ([], ['integrator = "irk"', "order = 3"]),
+])
+@pytest.mark.parametrize("wall", ["shapes", "contact_points"])
+def test_no_second_wall_row_at_a_point_on_a_node(tmp_path, sets, opts, wall):
+    """A transcription point on a node inside a phase leaves the wall to the node's own rows;
+    on the flight's last node (the touchdown) it keeps out of the wall only what the landing
+    still keeps out: the touchdown rows hold the landing's contact points on the wall, and a
+    second row on the same x made the constraints linearly dependent (multipliers 1e4 - 6e4 on
+    the nominal climb at 8 substeps)."""
+    path = _shooting(tmp_path, *opts) if opts else "runs/paper/nominal.toml"
+    pb = Problem(load_spec(path, SMALL + sets + [f'limits.wall="{wall}"']))
+    st, phases = pb.structure, pb.ocp.phases
+    rows = {c.tag: c for c in st.constraints if c.kind == "wall"}
+    for stage in st.segments():
+        ph = phases[stage.phase]
+        last = len(stage.quad) - 1  # the point on the segment's end node
+        point = rows.get(f"{ph.name}/{stage.seg}/{last}/wall")
+        inner = rows.get(f"{ph.name}/{stage.seg}/{last - 1}/wall")
+        assert (inner is not None) == bool(ph.clearance)
+        if stage.seg + 1 < ph.segments:
+            assert point is None, f"{ph.name}/{stage.seg}: the node's own rows hold it"
+            assert (f"{ph.name}/{stage.seg + 1}/wall" in rows) == bool(ph.clearance)
+    flight, landing = phases[1], phases[2]
+    flight_last = next(s for s in st.segments() if s.phase == 1 and s.seg == flight.segments - 1)
+    end = rows.get(f"flight/{flight.segments - 1}/{len(flight_last.quad) - 1}/wall")
+    kept = [w for w in flight.clearance if w in landing.clearance]
+    assert len(kept) < len(flight.clearance)  # the foot and the tail tip touch down
+    assert (end.size if end is not None else 0) == len(kept)
