@@ -1,0 +1,52 @@
+"""Multiple shooting at a uniformly fine state resolution, from the cold guess (docs/accuracy.md,
+"Found on the nominal climb: MUMPS's pivot tolerance"): the main job's climb
+(runs/nominal.toml with multiple shooting, the paper's mesh, the default guess, at most 800
+iterations) at 2 / 4 / 8 / 16 substeps per torque piece, with IPOPT's defaults and with
+``mumps_pivtol = 0.01`` and ``mu_strategy = "adaptive"``.
+
+    .venv/bin/python bench/bench_fine_shooting.py                  # about 15 minutes
+    .venv/bin/python bench/bench_fine_shooting.py --substeps 2,8 --only tuned
+
+Prints a markdown table; nothing is written or tracked.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+BASE = ["accuracy.mesh=paper", "initial_guess.strategy=default", "backend.options.print_level=0",
+        "backend.options.max_iter=800"]
+VARIANTS = {"defaults": [],
+            "tuned": ["backend.options.mumps_pivtol=0.01",
+                      'backend.options.mu_strategy="adaptive"']}
+
+
+def main() -> None:
+    from climbopt.problem.resolve import validate
+    from climbopt.problem.spec import apply_overrides, read_toml
+    from climbopt.runs.problem import Problem
+    from climbopt.studies.compare import pair_data
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--substeps", default="2,4,8,16", help="comma-separated (default 2,4,8,16)")
+    ap.add_argument("--only", choices=sorted(VARIANTS))
+    args = ap.parse_args()
+    data = pair_data(read_toml("runs/nominal.toml"), "multiple_shooting", "casadi")
+    print("| IPOPT options | substeps | status | CoT | iterations | solve s |")
+    print("|---|---|---|---|---|---|")
+    for name, extra in VARIANTS.items():
+        if args.only and name != args.only:
+            continue
+        for n in (int(v) for v in args.substeps.split(",")):
+            spec = validate(apply_overrides(data, [*BASE, f"transcription.substeps={n}",
+                                                   *extra]))
+            t0 = time.perf_counter()
+            s = Problem(spec).solve().summary
+            cot = f"{s['cot']:.4g}" if s.get("cot") is not None else "-"
+            print(f"| {name} | {n} | {s['status']} | {cot} | {s['iterations']} | "
+                  f"{time.perf_counter() - t0:.1f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
