@@ -2,10 +2,12 @@
 "Found on the nominal climb: MUMPS's pivot tolerance"): the main job's climb
 (runs/nominal.toml with multiple shooting, the paper's mesh, the default guess, at most 800
 iterations) at 2 / 4 / 8 / 16 substeps per torque piece, with IPOPT's defaults and with
-``mumps_pivtol = 0.01`` and ``mu_strategy = "adaptive"``.
+``mumps_pivtol = 0.01`` and ``mu_strategy = "adaptive"``. ``--transcription collocation``
+refines Legendre collocation's ``intervals`` per torque piece instead.
 
     .venv/bin/python bench/bench_fine_shooting.py                  # about 15 minutes
     .venv/bin/python bench/bench_fine_shooting.py --substeps 2,8 --only tuned
+    .venv/bin/python bench/bench_fine_shooting.py --transcription collocation --substeps 2,4
 
 Prints a markdown table; nothing is written or tracked.
 """
@@ -29,17 +31,21 @@ def main() -> None:
     from climbopt.studies.compare import pair_data
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--substeps", default="2,4,8,16", help="comma-separated (default 2,4,8,16)")
+    ap.add_argument("--substeps", default="2,4,8,16",
+                    help="substeps (collocation: intervals) per piece, comma-separated")
     ap.add_argument("--only", choices=sorted(VARIANTS))
+    ap.add_argument("--transcription", choices=("multiple_shooting", "collocation"),
+                    default="multiple_shooting")
     args = ap.parse_args()
-    data = pair_data(read_toml("runs/nominal.toml"), "multiple_shooting", "casadi")
-    print("| IPOPT options | substeps | status | CoT | iterations | solve s |")
+    data = pair_data(read_toml("runs/nominal.toml"), args.transcription, "casadi")
+    field = "substeps" if args.transcription == "multiple_shooting" else "intervals"
+    print(f"| IPOPT options | {field} | status | CoT | iterations | solve s |")
     print("|---|---|---|---|---|---|")
     for name, extra in VARIANTS.items():
         if args.only and name != args.only:
             continue
         for n in (int(v) for v in args.substeps.split(",")):
-            spec = validate(apply_overrides(data, [*BASE, f"transcription.substeps={n}",
+            spec = validate(apply_overrides(data, [*BASE, f"transcription.{field}={n}",
                                                    *extra]))
             t0 = time.perf_counter()
             s = Problem(spec).solve().summary
