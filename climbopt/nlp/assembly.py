@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from climbopt.nlp import design
+from climbopt.nlp.boundary import BoundaryRows
 from climbopt.nlp.limits import LimitRows
 from climbopt.nlp.stages import Node, PhaseBlock, QuadPoint, Stage, StageStructure
 from climbopt.plugin.interfaces import Backend, Transcription
@@ -117,7 +118,7 @@ def _rows(v, rows: int) -> np.ndarray:
     return a if a.size == rows else np.broadcast_to(a, (rows,)).copy()
 
 
-class Assembly(LimitRows):
+class Assembly(LimitRows, BoundaryRows):
     """One assembly of the multiphase NLP on one backend, recorded in ``self.st``."""
 
     def __init__(self, transcription: SegmentTranscription, ocp: OCP, backend: Backend,
@@ -366,60 +367,3 @@ class Assembly(LimitRows):
                     ocp.coord_units + ocp.rate_units + ocp.contact_units(ph.contacts, "value")
                     + ocp.contact_units(ph.contacts, "rate"), s)
         stage.closing.append(self.st.constraints[-1])
-
-    def impact(self, iph: int, ph: PhaseOCP, before: Node):
-        """The plastic impact (eq. 12-14) into ``ph``'s contacts: a stage of its own."""
-        ocp = self.ocp
-        n, k, q = ocp.model.n, len(ph.contacts), before.q
-        stage = self.new_stage("impact", iph, None, before, continuity="impact")
-        qd_plus = self.variable(f"{ph.name}/impact/qd+", n, "qd", iph, 0.0, stage.index)
-        Lam = self.variable(f"{ph.name}/impact/impulse", k, "impulse", iph, 0.0, stage.index)
-        r = self.backend.apply(ocp.model.sym.impact_residual(ph.contacts), q, before.qd,
-                               qd_plus, Lam, self.p)
-        self.impose(r, n + k, f"{ph.name}/impact", "impact", ph.name,
-                    ocp.momentum_units + ocp.contact_units(ph.contacts, "rate"), stage.index)
-        # the landing contacts sit where the final pose has them
-        cf = ocp.model.sym.constraint_values(ph.added)
-        if ocp.spec.design is None:
-            target = np.asarray(cf(ocp.qi(ocp.q_end), ocp.p)).ravel()
-        else:  # where the optimised start pose, raised, has them
-            target = self.backend.apply(cf, self.q_end, self.p)
-        self.impose(self.backend.apply(cf, q, self.p) - target, len(ph.added),
-                    f"{ph.name}/touchdown", "touchdown", ph.name,
-                    ocp.contact_units(ph.added, "value"), stage.index)
-        stage.end = Node(iph, 0, q, qd_plus)
-        return qd_plus
-
-    def liftoff_held(self, ph: PhaseOCP) -> tuple[str, ...]:
-        """The contacts whose forces the lift-off rows (:meth:`liftoff`) hold at the phase's
-        last node: the released ones (zero), or every one (``"free"``: their bounds)."""
-        return tuple(ph.released) if ph.liftoff == "zero" else tuple(ph.contacts)
-
-    def liftoff(self, stage: Stage, ph: PhaseOCP, q, qd, tau):
-        """At the phase's last node, with the last segment's torque (eq. 10 solved there): the
-        released contacts' forces vanish (``liftoff = "zero"``) or only hold their bounds
-        (``"free"``: the contact may break while loaded)."""
-        zero = ph.liftoff == "zero"
-        lb = np.array([0.0 if zero and c in ph.released else -np.inf for c in ph.contacts])
-        _, lam = self.contact_state(stage, ph, q, qd, tau, f"{ph.name}/liftoff", 1.0,
-                                    "liftoff_lam", "liftoff", lb, -lb)
-        if not zero:
-            self.force_rows(stage, ph, lam, f"{ph.name}/liftoff")
-
-    def final_rest(self, q, qd):
-        """At rest in the final pose: N^T (q - q_end) = 0 and N^T qd = 0 (N of
-        :meth:`climbopt.problem.ocp.OCP.rest_projector`)."""
-        ocp = self.ocp
-        N = ocp.rest_projector()
-        qe = self.q_end
-        if isinstance(qe, np.ndarray):
-            qe = [float(v) for v in qe]
-        nr, n = N.shape[1], ocp.model.n
-        # A row mixes lengths and angles, so its violation is reported in the unit with the
-        # larger SI factor (rad, rad/s): an upper bound.
-        rows_q = [sum(float(N[i, j]) * (q[i] - qe[i]) for i in range(n))
-                  for j in range(nr)]
-        rows_qd = [sum(float(N[i, j]) * qd[i] for i in range(n)) for j in range(nr)]
-        for j in range(nr):
-            self.impose(rows_q[j], 1, f"final/pose/{j}", "final_pose", "final", ["rad"], None)
-            self.impose(rows_qd[j], 1, f"final/rest/{j}", "final_rest", "final", ["rad/s"], None)
