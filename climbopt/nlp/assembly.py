@@ -25,7 +25,8 @@ import numpy as np
 from climbopt.nlp import design
 from climbopt.nlp.boundary import BoundaryRows
 from climbopt.nlp.limits import LimitRows
-from climbopt.nlp.stages import Node, PhaseBlock, QuadPoint, Stage, StageStructure
+from climbopt.nlp.stages import (Node, PhaseBlock, QuadPoint, Stage, StageStructure,
+                                  bound_rows)
 from climbopt.plugin.interfaces import Backend, Transcription
 from climbopt.problem.ocp import OCP, PhaseOCP
 
@@ -110,14 +111,6 @@ class SegmentTranscription(Transcription):
         return Assembly(self, ocp, backend, refine).run()
 
 
-def _rows(v, rows: int) -> np.ndarray:
-    """A bound (a scalar, or one value per row) as a fresh vector of ``rows`` values."""
-    if not np.ndim(v):
-        return np.full(rows, float(v))
-    a = np.array(v, float).ravel()  # a copy
-    return a if a.size == rows else np.broadcast_to(a, (rows,)).copy()
-
-
 class Assembly(LimitRows, BoundaryRows):
     """One assembly of the multiphase NLP on one backend, recorded in ``self.st``."""
 
@@ -136,7 +129,7 @@ class Assembly(LimitRows, BoundaryRows):
         return v
 
     def impose(self, expr, rows, tag, kind, phase, units, stage, lb=0.0, ub=0.0):
-        lb, ub = _rows(lb, rows), _rows(ub, rows)
+        lb, ub = bound_rows(lb, rows), bound_rows(ub, rows)
         self.backend.constraint(expr, lb, ub, tag=tag)
         self.st.add_constraint(tag, kind, phase, expr, lb, ub, units, True, stage)
 

@@ -115,7 +115,7 @@ class PhasesSpec:
     segments: int | tuple[int, ...] = 10
     options: Any = None
     #: durations held fixed, s, by phase name (e.g. {push = 0.0085}); the others stay free
-    #: (checked against the phase sequence in climbopt.problem.ocp.held_durations)
+    #: (checked against the phase sequence in climbopt.problem.resolve._check_durations)
     durations: dict[str, float] | None = None
 
 

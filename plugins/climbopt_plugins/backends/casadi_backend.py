@@ -34,6 +34,7 @@ from climbopt import hookimpl
 from climbopt.errors import SpecError
 from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import StageStructure
+from climbopt.nlp.stages import bound_rows as _vec
 from climbopt.plugin.interfaces import ON_ITERATION, Backend
 from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt_plugins.backends.ipopt import NEARBY_START, WARM_START, from_ipopt
@@ -131,16 +132,6 @@ def clear_derivative_cache() -> None:
     """Forget the expanded derivative functions kept in this process (benchmarks, tests)."""
     _DERIVATIVES.clear()
 _DERIVATIVE_NAMES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l"}
-
-
-def _vec(v, n):
-    """``v`` (a scalar, or n values) as a fresh float vector of length n, without
-    np.broadcast_to where it is not needed: that took 7 % of the main job's run (6 s of 81 s
-    profiled, 286 000 calls, most of them in the sensitivities' rebuilds)."""
-    if not np.ndim(v):
-        return np.full(n, float(v))
-    a = np.array(v, float).ravel()  # a copy
-    return a if a.size == n else np.broadcast_to(a, (n,)).copy()
 
 
 def _np(v) -> np.ndarray:

@@ -40,6 +40,7 @@ import numpy as np
 
 from climbopt import hookimpl
 from climbopt.nlp.result import BackendResult
+from climbopt.nlp.stages import bound_rows as _vec
 from climbopt.plugin.interfaces import ON_ITERATION, Backend
 from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt_plugins.backends.ipopt import NEARBY_START, WARM_START, from_ipopt
@@ -81,10 +82,6 @@ class PyomoOptions:
                 raise SpecError(f"backend.options.{k}", "the pyomo backend passes options to "
                                 "IPOPT only: write an IPOPT option (tol, 'ipopt.tol')")
             check_ipopt_option(key, v, f"backend.options.{k}")
-
-
-def _vec(v, n):
-    return np.broadcast_to(np.asarray(v, float).ravel() if np.ndim(v) else float(v), (n,)).copy()
 
 
 def _bound(b):
