@@ -25,8 +25,7 @@ import numpy as np
 from climbopt.nlp import design
 from climbopt.nlp.boundary import BoundaryRows
 from climbopt.nlp.limits import LimitRows
-from climbopt.nlp.stages import (Node, PhaseBlock, QuadPoint, Stage, StageStructure,
-                                  bound_rows)
+from climbopt.nlp.stages import Node, PhaseBlock, QuadPoint, Stage, StageStructure, bound_rows
 from climbopt.plugin.interfaces import Backend, Transcription
 from climbopt.problem.ocp import OCP, PhaseOCP
 
