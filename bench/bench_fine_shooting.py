@@ -1,11 +1,14 @@
 """Multiple shooting at a uniformly fine state resolution, from the cold guess (docs/accuracy.md,
 "Found on the nominal climb: MUMPS's pivot tolerance"): the main job's climb
 (runs/nominal.toml with multiple shooting, the paper's mesh, the default guess, at most 800
-iterations) at 2 / 4 / 8 / 16 substeps per torque piece, with IPOPT's defaults and with
-``mumps_pivtol = 0.01`` and ``mu_strategy = "adaptive"``. ``--transcription collocation``
-refines Legendre collocation's ``intervals`` per torque piece instead.
+iterations) at 2 / 4 / 8 / 16 substeps per torque piece: with IPOPT's defaults alone
+(``backend.runaway = "off"``), with the backend's default runaway guard (a solve whose Hessian
+regularisation runs away is solved again with the options below; docs/backends.md, "The runaway
+guard"), and with ``mumps_pivtol = 0.01`` and ``mu_strategy = "adaptive"`` from the start.
+``--transcription collocation`` refines Legendre collocation's ``intervals`` per torque piece
+instead.
 
-    .venv/bin/python bench/bench_fine_shooting.py                  # about 15 minutes
+    .venv/bin/python bench/bench_fine_shooting.py                  # about 20 minutes
     .venv/bin/python bench/bench_fine_shooting.py --substeps 2,8 --only tuned
     .venv/bin/python bench/bench_fine_shooting.py --transcription collocation --substeps 2,4
 
@@ -19,7 +22,8 @@ import time
 
 BASE = ["accuracy.mesh=paper", "initial_guess.strategy=default", "backend.options.print_level=0",
         "backend.options.max_iter=800"]
-VARIANTS = {"defaults": [],
+VARIANTS = {"defaults": ['backend.runaway="off"'],
+            "guarded": [],
             "tuned": ["backend.options.mumps_pivtol=0.01",
                       'backend.options.mu_strategy="adaptive"']}
 
@@ -39,8 +43,8 @@ def main() -> None:
     args = ap.parse_args()
     data = pair_data(read_toml("runs/nominal.toml"), args.transcription, "casadi")
     field = "substeps" if args.transcription == "multiple_shooting" else "intervals"
-    print(f"| IPOPT options | {field} | status | CoT | iterations | solve s |")
-    print("|---|---|---|---|---|---|")
+    print(f"| IPOPT options | {field} | status | CoT | iterations | restarted after | solve s |")
+    print("|---|---|---|---|---|---|---|")
     for name, extra in VARIANTS.items():
         if args.only and name != args.only:
             continue
@@ -50,7 +54,8 @@ def main() -> None:
             t0 = time.perf_counter()
             s = Problem(spec).solve().summary
             cot = f"{s['cot']:.4g}" if s.get("cot") is not None else "-"
-            print(f"| {name} | {n} | {s['status']} | {cot} | {s['iterations']} | "
+            after = ", ".join(str(r["iterations"]) for r in s.get("restarts") or []) or "-"
+            print(f"| {name} | {n} | {s['status']} | {cot} | {s['iterations']} | {after} | "
                   f"{time.perf_counter() - t0:.1f} |", flush=True)
 
 

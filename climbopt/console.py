@@ -34,6 +34,9 @@ def print_summary(s: dict, folder: Path) -> None:
     print(f"solve         {s.get('iterations')} iterations, {g('solve_seconds', '{:.2f}')} s "
           f"(build {g('build_seconds', '{:.2f}')} s); {s.get('n_variables')} variables, "
           f"{s.get('n_constraints')} constraints; max violation {g('max_violation', '{:.1e}')}")
+    for r in s.get("restarts") or []:
+        print(f"restarted     after {r.get('iterations')} iterations ({r.get('why')}), again "
+              "with " + ", ".join(f"{k} = {v}" for k, v in (r.get("options") or {}).items()))
     print(f"re-simulation body {g('resim_error_m', '{:.2e}')} m, angle "
           f"{g('resim_error_rad', '{:.2e}')} rad, joint rates {g('resim_error_rate', '{:.3g}')}"
           f" rad/s; impact {g('impact_error', '{:.1e}')}")
@@ -89,7 +92,8 @@ def _levels(s: dict) -> list[str]:
                 f"{lv.get('refined_segments', 0)} segments refined"
                 f"{' (re-check)' if lv.get('recheck') else ''}: {lv.get('status')}")
         if lv.get("status") == "optimal":
-            head += (f", CoT {lv['cot']:.4g}, {lv.get('iterations')} it, "
+            head += (f", CoT {lv['cot']:.4g}, {lv.get('iterations')} it"
+                     f"{' (restarted)' if lv.get('restarts') else ''}, "
                      f"{lv.get('seconds', float('nan')):.1f} s")
         if "joint_rate" in lv:
             head += (f"; joint rates {lv['joint_rate']:.3g} rad/s, power "

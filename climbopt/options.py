@@ -1,8 +1,8 @@
 """Validate a TOML table against a frozen dataclass schema.
 
 Field metadata understood: ``min`` / ``max`` (bounds), ``strict`` (exclusive min), ``unit`` and
-``doc`` (for messages and docs). Types: bool, int, float, str, Literal, ``X | None``, dict and
-tuple/list of those.
+``doc`` (for messages and docs), and :data:`LATER` (see :func:`later`). Types: bool, int,
+float, str, Literal, ``X | None``, dict and tuple/list of those.
 """
 
 from __future__ import annotations
@@ -144,6 +144,24 @@ def num(default: float, unit: str, doc: str = "", min: float | None = None,
     if max is not None:
         meta["max"] = max
     return dataclasses.field(default=default, metadata=meta)
+
+
+#: field metadata: an option added after runs were recorded, left out of ``Spec.hash`` while
+#: it holds its default, so that those runs keep their resume keys
+LATER = "later"
+
+
+def later(default: Any) -> Any:
+    """A plugin option added after runs were recorded (:data:`LATER`), with its default."""
+    return dataclasses.field(default=default, metadata={LATER: True})
+
+
+def later_at_default(obj: Any) -> list[str]:
+    """The fields of the dataclass ``obj`` marked :data:`LATER` that hold their default."""
+    if not dataclasses.is_dataclass(obj):
+        return []
+    return [f.name for f in dataclasses.fields(obj)
+            if f.metadata.get(LATER) and getattr(obj, f.name) == f.default]
 
 
 def as_dict(obj: Any) -> Any:

@@ -25,6 +25,10 @@ class BackendResult:
     stats: dict[str, Any] = field(default_factory=dict)
     evaluate: Callable[[list[Any]], list[np.ndarray]] | None = None
     message: str = ""
+    #: solves the backend stopped and ran again within this call, before this answer (each a
+    #: dict: ``why``, ``stopped_at`` iteration, ``options`` of the solve that followed, ...);
+    #: ``iterations`` and ``solve_seconds`` count them too
+    restarts: list[dict[str, Any]] = field(default_factory=list)
 
     def values(self, exprs: list[Any]) -> list[np.ndarray]:
         """Numeric values of backend expressions at the solution."""

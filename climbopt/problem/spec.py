@@ -198,10 +198,14 @@ class Spec:
     def hash(self) -> str:
         """A hash of the resolved spec, without the experiment name or sweep (resume key), nor
         the solver's time budget (``backend.options`` TIME_BUDGET: how long a solve may take,
-        not what is solved; a point that ran out of it is re-run under a larger one)."""
+        not what is solved; a point that ran out of it is re-run under a larger one), nor a
+        plugin option added later (``climbopt.options.later``) at its default."""
         d = self.to_dict()
         d.pop("experiment", None)
         d.pop("sweep", None)
+        for sec in ("objective", "transcription", "backend"):
+            for key in opt.later_at_default(getattr(self, sec).options):
+                d[sec].pop(key, None)
         solver_opts = d.get("backend", {}).get("options")
         if isinstance(solver_opts, dict):
             for key in TIME_BUDGET:

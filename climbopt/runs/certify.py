@@ -106,7 +106,8 @@ def certify(spec: Spec, options: dict[str, Any] | None = None, warm_start=None,
         s = sol.summary
         entry = {"level": level, "status": s["status"], "cot": s["cot"],
                  "iterations": s["iterations"], "n_variables": s["n_variables"],
-                 "refined_segments": len(problem.refine), "seconds": time.perf_counter() - t0}
+                 "refined_segments": len(problem.refine), "seconds": time.perf_counter() - t0,
+                 "restarts": len(s.get("restarts") or [])}
         tries = s.get("level_attempts", [])
         if tries:  # every iteration of the level, the nearby start's included
             entry.update(iterations=sum(a["iterations"] for a in tries),

@@ -138,7 +138,8 @@ def extract(st: StageStructure, res: BackendResult, spec: Spec, build_seconds: f
         "velocity": dy / float(sum(durations)),
         "liftoff_dx": float(Q[first_end][0] - Q[0][0]),
         "peak_torque": float(np.abs(tau_arr).max()), "peak_power": peak_power,
-        "iterations": res.iterations, "build_seconds": build_seconds,
+        "iterations": res.iterations, "restarts": list(res.restarts),
+        "build_seconds": build_seconds,
         "solve_seconds": res.solve_seconds, "n_variables": res.n_variables,
         "n_constraints": res.n_constraints, "max_violation": max_violation,
         "final_pose_error": float(np.abs(Q[-1] - (Q[0] + ocp.q_end - ocp.q_start) if design

@@ -67,7 +67,8 @@ class Problem:
             s = sol.summary
             tried.append((sol, self.checked))
             rows.append({"guess": name, "status": s["status"], "cot": s["cot"],
-                         "iterations": s["iterations"], "solve_seconds": s["solve_seconds"]})
+                         "iterations": s["iterations"], "solve_seconds": s["solve_seconds"],
+                         "restarts": len(s.get("restarts") or [])})
         ok = [(r["cot"], i) for i, r in enumerate(rows) if r["status"] == "optimal"]
         best = min(ok)[1] if ok else 0
         sol, self.checked = tried[best]

@@ -35,7 +35,10 @@ from climbopt.errors import SpecError
 from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import StageStructure
 from climbopt.nlp.stages import bound_rows as _vec
+from climbopt.options import later
 from climbopt.plugin.interfaces import ON_ITERATION, Backend
+from climbopt_plugins.backends import runaway
+from climbopt_plugins.backends.casadi_callback import IterationCallback
 from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt_plugins.backends.ipopt import NEARBY_START, WARM_START, from_ipopt
 
@@ -48,6 +51,8 @@ class CasadiOptions:
     codegen: Literal["background", "wait", "off"] = "background"
     # the blasfeo under fatrop: CasADi's portable build, or an AVX2 + FMA one (fatrop_blasfeo)
     blasfeo: Literal["bundled", "avx2"] = "bundled"
+    # a solve whose Hessian regularisation runs away is solved again (runaway.py)
+    runaway: Literal["restart", "off"] = later("restart")
 
     def __post_init__(self):
         from climbopt_plugins.backends import fatrop_blasfeo
@@ -136,52 +141,6 @@ _DERIVATIVE_NAMES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "
 
 def _np(v) -> np.ndarray:
     return v.full().ravel() if hasattr(v, "full") else np.asarray(v, float).ravel()
-
-
-class _Progress(ca.Callback):
-    """nlpsol's ``iteration_callback``: calls ``fn(info)`` once per IPOPT iteration with the
-    iteration, objective, max constraint violation and elapsed seconds."""
-
-    def __init__(self, fn, nx, ng, lbg, ubg):
-        ca.Callback.__init__(self)
-        self.fn, self.nx, self.ng, self.lbg, self.ubg = fn, nx, ng, lbg, ubg
-        self.k, self.t0 = 0, time.perf_counter()
-        self.construct("climbopt_progress", {})
-
-    def get_n_in(self):
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self):
-        return 1
-
-    def get_name_in(self, i):
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i):
-        return "ret"
-
-    def get_sparsity_in(self, i):
-        n = ca.nlpsol_out(i)
-        if n == "f":
-            return ca.Sparsity.scalar()
-        if n in ("x", "lam_x"):
-            return ca.Sparsity.dense(self.nx)
-        if n in ("g", "lam_g"):
-            return ca.Sparsity.dense(self.ng)
-        return ca.Sparsity(0, 0)
-
-    def eval(self, arg):
-        a = dict(zip(ca.nlpsol_out(), arg))
-        g = np.asarray(a["g"], float).ravel()
-        viol = float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0))
-        try:
-            self.fn({"iteration": self.k, "objective": float(a["f"]),
-                     "infeasibility": max(viol, 0.0),
-                     "elapsed": time.perf_counter() - self.t0})
-        except Exception:  # noqa: BLE001 - progress must never end a solve
-            pass
-        self.k += 1
-        return [0]
 
 
 class CasadiBackend(Backend):
@@ -322,6 +281,15 @@ class CasadiBackend(Backend):
             from climbopt_plugins.backends import fatrop_stages
 
             return fatrop_stages.solve(self, options, warm_start)
+        opts = self._ipopt_options(options)
+        guard = runaway.guard_for(self.options.runaway, opts)
+        return runaway.guarded(
+            lambda watch, extra: self._solve_ipopt({**options, **extra}, warm_start,
+                                                   on_iteration, watch),
+            guard, opts.get("ipopt.max_iter", DEFAULT_IPOPT["max_iter"]))
+
+    def _solve_ipopt(self, options, warm_start, on_iteration, guard):
+        """One IPOPT solve through nlpsol, ``guard`` (:mod:`.runaway`) watching it."""
         flat = self.nlp()
         x, p, g, pval = flat.x, flat.p, flat.g, flat.pval
         nlp = {"x": x, "p": p, "f": flat.f, "g": g}
@@ -339,9 +307,11 @@ class CasadiBackend(Backend):
                     opts.setdefault(f"ipopt.{k}", v)
         t_build = time.perf_counter()
         info: dict[str, Any] = {"derivatives": self.options.derivatives}
-        if on_iteration is not None:
-            progress = _Progress(on_iteration, x.numel(), g.numel(), flat.lbg, flat.ubg)
-            opts["iteration_callback"] = progress
+        callback = None
+        if on_iteration is not None or guard is not None:
+            callback = IterationCallback(on_iteration, guard, x.numel(), g.numel(), flat.lbg,
+                                         flat.ubg)
+            opts["iteration_callback"] = callback
         if "ipopt.hessian_approximation" in opts:
             info["derivatives"] = "quasi-newton"
             solver = ca.nlpsol("climbopt", "ipopt", nlp, opts)
@@ -368,6 +338,8 @@ class CasadiBackend(Backend):
                 _DERIVATIVES[key] = {o: solver.get_function(f)
                                      for o, f in _DERIVATIVE_NAMES.items()}
             info["derivatives_cached"] = cached is not None
+        if callback is not None:
+            callback.solver = solver
         nlpsol_seconds = time.perf_counter() - t_build
         t0 = time.perf_counter()
         message = ""

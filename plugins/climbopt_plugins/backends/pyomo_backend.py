@@ -41,7 +41,9 @@ import numpy as np
 from climbopt import hookimpl
 from climbopt.nlp.result import BackendResult
 from climbopt.nlp.stages import bound_rows as _vec
+from climbopt.options import later
 from climbopt.plugin.interfaces import ON_ITERATION, Backend
+from climbopt_plugins.backends import runaway
 from climbopt_plugins.backends.ipopt import DEFAULTS as DEFAULT_IPOPT
 from climbopt_plugins.backends.ipopt import NEARBY_START, WARM_START, from_ipopt
 from climbopt_plugins.backends.pyomo_expr import PVec, algebra, entries, is_num, pyo
@@ -70,6 +72,8 @@ class PyomoOptions:
     solver: Literal["ipopt"] = "ipopt"
     interface: Literal["auto", "cyipopt", "executable"] = "auto"
     options: dict[str, Any] = field(default_factory=dict)
+    # a solve whose Hessian regularisation runs away is solved again (runaway.py; cyipopt only)
+    runaway: Literal["restart", "off"] = later("restart")
 
     def __post_init__(self):
         from climbopt_plugins.backends.ipopt import check_ipopt_option
@@ -88,13 +92,16 @@ def _bound(b):
     return None if not np.isfinite(b) else float(b)
 
 
-def _progress(fn, t0: float, count: dict[str, int]):
-    """cyipopt's intermediate callback (Pyomo's 13-argument form): counts the iterations and,
-    with ``fn``, calls ``fn(info)`` each iteration (see the module docstring)."""
+def _progress(fn, t0: float, count: dict[str, int], guard=None):
+    """cyipopt's intermediate callback (Pyomo's 13-argument form): counts the iterations,
+    with ``fn`` calls ``fn(info)`` each iteration (see the module docstring), and stops the
+    solve (returns False) when ``guard`` (:mod:`.runaway`) says so."""
 
     def callback(nlp, problem, alg_mod, iter_count, obj_value, inf_pr, inf_du, mu, d_norm,
                  regularization_size, alpha_du, alpha_pr, ls_trials):  # all 13, no *args
         count["iter"] = int(iter_count)
+        if guard is not None and guard(int(iter_count), float(regularization_size)):
+            return False
         if fn is None:
             return True
         try:
@@ -232,7 +239,7 @@ class PyomoBackend(Backend):
 
     @classmethod
     def unavailable(cls, options=None):
-        from climbopt_plugins.backends.pyomo_setup import ensure_env
+        from climbopt_plugins.backends.pyomo_setup import cyipopt_problem, ensure_env
 
         ensure_env()  # PYOMO_CONFIG_DIR before pyomo is imported, as a solve sets it
         choice = getattr(options, "interface", "auto")
@@ -247,6 +254,8 @@ class PyomoBackend(Backend):
         return INSTALL
 
     def _which(self):
+        from climbopt_plugins.backends.pyomo_setup import cyipopt_problem
+
         choice = self.options.interface
         if choice in ("auto", "cyipopt"):
             problem = cyipopt_problem()
@@ -259,6 +268,16 @@ class PyomoBackend(Backend):
         raise RuntimeError(INSTALL)
 
     def solve(self, options=None, warm_start=None):
+        opts = self._ipopt_options(options)
+        guard = runaway.guard_for(self.options.runaway, opts)
+        return runaway.guarded(
+            lambda watch, extra: self._solve_once({**dict(options or {}), **extra}, warm_start,
+                                                  watch),
+            guard, opts.get("max_iter", DEFAULT_IPOPT["max_iter"]))
+
+    def _solve_once(self, options, warm_start, guard):
+        """One IPOPT solve, ``guard`` watching it (through cyipopt; the executable is not
+        watched)."""
         m = self.m
         if hasattr(m, "obj"):
             m.del_component(m.obj)
@@ -290,7 +309,7 @@ class PyomoBackend(Backend):
             stats["solver"] = which
             if which == "cyipopt":
                 xs, lam_x, lam_g, rs, iterations, fval, st = self._solve_cyipopt(
-                    x0, lam_g0, lam_x0, opts, on_iteration, t0)
+                    x0, lam_g0, lam_x0, opts, on_iteration, t0, guard)
                 stats.update(st)
             else:
                 xs, rs, iterations, fval = self._solve_executable(opts)
@@ -313,7 +332,8 @@ class PyomoBackend(Backend):
             lam_x=lam_x, lam_g=lam_g, n_variables=nx, n_constraints=ng,
             stats=stats, evaluate=evaluate, message=message)
 
-    def _solve_cyipopt(self, x0, lam_g0, lam_x0, opts, on_iteration=None, t_solve=None):
+    def _solve_cyipopt(self, x0, lam_g0, lam_x0, opts, on_iteration=None, t_solve=None,
+                       guard=None):
         from pyomo.contrib.pynumero.interfaces.cyipopt_interface import CyIpoptNLP
         from pyomo.contrib.pynumero.interfaces.pyomo_nlp import PyomoNLP
 
@@ -328,7 +348,7 @@ class PyomoBackend(Backend):
         cidx = np.array(nlp.get_constraint_indices([c for _, c in rows]), int)
         rpos = np.array([i for i, _ in rows], int)
         count = {"iter": 0}
-        callback = _progress(on_iteration, t0 if t_solve is None else t_solve, count)
+        callback = _progress(on_iteration, t0 if t_solve is None else t_solve, count, guard)
         problem = CyIpoptNLP(nlp, intermediate_callback=callback)
         build = time.perf_counter() - t0
         for k, v in opts.items():
@@ -370,23 +390,6 @@ class PyomoBackend(Backend):
             self.m.solutions.load_from(res)
         xs = np.array([float(v.value) if v.value is not None else np.nan for v in self._vars])
         return xs, rs, 0, float(pyo.value(self.m.obj))
-
-
-def cyipopt_problem() -> str | None:
-    """Why Pyomo's cyipopt interface cannot run here (None when it can)."""
-    try:
-        import cyipopt  # noqa: F401
-    except ImportError as exc:
-        return f"cyipopt is not importable ({exc})"
-    try:
-        from pyomo.contrib.pynumero.asl import AmplInterface
-
-        if not AmplInterface.available():
-            return ("PyNumero's ASL library is missing from PYOMO_CONFIG_DIR="
-                    f"{os.environ.get('PYOMO_CONFIG_DIR')}")
-    except Exception as exc:  # pragma: no cover
-        return f"PyNumero is unusable ({exc})"
-    return None
 
 
 @hookimpl

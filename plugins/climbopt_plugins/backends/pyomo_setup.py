@@ -85,6 +85,23 @@ def _libm():
         return None
 
 
+def cyipopt_problem() -> str | None:
+    """Why Pyomo's cyipopt interface cannot run here (None when it can)."""
+    try:
+        import cyipopt  # noqa: F401
+    except ImportError as exc:
+        return f"cyipopt is not importable ({exc})"
+    try:
+        from pyomo.contrib.pynumero.asl import AmplInterface
+
+        if not AmplInterface.available():
+            return ("PyNumero's ASL library is missing from PYOMO_CONFIG_DIR="
+                    f"{os.environ.get('PYOMO_CONFIG_DIR')}")
+    except Exception as exc:  # pragma: no cover
+        return f"PyNumero is unusable ({exc})"
+    return None
+
+
 def status() -> dict[str, str]:
     """What the pyomo backend would use: cyipopt, PyNumero's ASL, an ipopt executable."""
     import shutil
