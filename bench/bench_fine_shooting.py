@@ -8,10 +8,12 @@ guard"), and with ``mumps_pivtol = 0.01`` and ``mu_strategy = "adaptive"`` from 
 ``--transcription collocation`` refines Legendre collocation's ``intervals`` per torque piece
 instead.
 
-    .venv/bin/python bench/bench_fine_shooting.py                  # about 20 minutes
+    .venv/bin/python bench/bench_fine_shooting.py                  # over an hour (below)
     .venv/bin/python bench/bench_fine_shooting.py --substeps 2,8 --only tuned
     .venv/bin/python bench/bench_fine_shooting.py --transcription collocation --substeps 2,4
 
+The 16-substep solves without both options set from the start are the slow ones: 5 of their
+iterations took 178 s, and the guarded one had not ended after 20 minutes (docs/accuracy.md).
 Prints a markdown table; nothing is written or tracked.
 """
 
