@@ -34,7 +34,7 @@ def test_nominal_shooting_at_8_substeps_converges_cold_with_stable_pivoting_and_
 def test_nominal_shooting_at_8_substeps_is_restarted_by_the_runaway_guard():
     """At the defaults the backend's runaway guard (docs/backends.md) stops the solve IPOPT's
     default pivoting would have crawled through (800 iterations, not converged) and solves it
-    again with the robust options: measured 20 + 149 iterations."""
+    again with the robust options: measured 23 + 149 iterations."""
     data = pair_data(read_toml("runs/nominal.toml"), "multiple_shooting", "casadi")
     problem = Problem(validate(apply_overrides(data, FINE[:3])))
     s = problem.solve({"print_level": 0, "max_iter": 400}).summary

@@ -30,13 +30,78 @@ def _problem(backend: str, extra=()) -> Problem:
     return Problem(validate(apply_overrides(data, [*SMALL, *extra])))
 
 
-def test_the_guard_counts_consecutive_large_regularisations():
+#: IPOPT's regularisation in a solve of the test suite that converged (iterations 123-167 of
+#: 190, recorded 2026-12-24): a spike to 2.5e8, then the need shrinks by IPOPT's factor 1/3 and
+#: hovers at 1e3 - 3e4 before it falls away. 19 iterations in a row are at 1e3 or more.
+HEALING = [1, 21.3333, 7.11111, 18.963, 50.5679, 16.856, 44.9492, 0, 2.52554e+08, 8.41848e+07,
+           2.80616e+07, 9.35386e+06, 3.11795e+06, 1.03932e+06, 346439, 115480, 38493.3, 12831.1,
+           4277.03, 11405.4, 3801.8, 10138.1, 27035.1, 9011.68, 3003.89, 8010.39, 2670.13,
+           890.043, 2373.45, 6329.19, 2109.73, 5625.95, 1875.32, 5000.84, 1666.95, 555.649,
+           1481.73, 493.911, 1317.09, 3512.25, 1170.75, 390.25, 130.083, 43.3611, 0]
+#: the runaway: the nominal climb, multiple shooting at 8 substeps, cold, its first 31
+#: iterations (recorded 2026-12-24). IPOPT alone stopped at 800 iterations.
+RUNAWAY = [0, 1e+06, 3.33e+05, 1.11e+05, 2.96e+05, 9.88e+04, 3.29e+04, 8.78e+04, 2.34e+05,
+           7.8e+04, 2.6e+04, 6.94e+04, 1.85e+05, 6.17e+04, 1.64e+05, 7.48e+07, 2.49e+07,
+           1.77e+08, 5.91e+07, 1.97e+07, 6.57e+06, 2.19e+06, 7.3e+05, 3.32e+08, 1.11e+08,
+           3.69e+07, 1.23e+07, 4.1e+06, 1.37e+06, 6.22e+08, 2.07e+08]
+
+
+def _trips(values) -> int | None:
+    g = runaway.Guard()
+    return next((k for k, rg in enumerate(values) if g(k, rg)), None)
+
+
+def test_the_guard_counts_the_large_regularisations_that_do_not_fall():
     g, big = runaway.Guard(), runaway.REGULARISATION
-    for k, rg in enumerate([0.0, big / 2, big, big / 10] + [2 * big] * (runaway.RUN - 1)):
+    rising = [0.0, big / 2, big, big / 10] + [2 * big] * (runaway.RISES - 1)
+    for k, rg in enumerate(rising):
         assert not g(k, rg), k
-    assert g.longest == runaway.RUN - 1 and g.stopped_at is None
-    assert g(99, runaway.REGULARISATION)
+    assert g.most == runaway.RISES - 1 and g.stopped_at is None
+    assert g(99, 4 * big)
     assert g.stopped_at == 99 and g(100, 0.0)  # once stopped, it stays stopped
+
+
+def test_a_regularisation_that_heals_is_not_a_runaway():
+    """A spike that IPOPT then lowers by its factor 1/3 each iteration is a healing solve, however
+    long it stays above the threshold: the largest single value in the test suite's solves was
+    1.3e13, 21 iterations of such a decay from 1e3."""
+    assert _trips(HEALING) is None
+    spike = 1.29e13
+    decay = [0.0] + [spike / 3 ** k for k in range(30)] + [0.0]
+    assert sum(v >= runaway.REGULARISATION for v in decay) > 20
+    assert _trips(decay) is None
+
+
+def test_the_recorded_runaway_trips_the_guard():
+    assert _trips(RUNAWAY) == 23
+
+
+def test_the_restart_gets_what_is_left_of_the_budget():
+    """The second solve gets the iterations and the wall-clock seconds the first left, so a
+    study's time budget (IPOPT's max_wall_time) bounds the two together."""
+    import numpy as np
+
+    from climbopt.nlp.result import BackendResult
+
+    calls = []
+
+    def solve_once(guard, extra):
+        calls.append(dict(extra))
+        for k, rg in enumerate(RUNAWAY if guard is not None else []):
+            if guard(k, rg):
+                break
+        n = 24 if guard is not None else 7
+        return BackendResult("optimal", "Solve_Succeeded", False, n, 50.0 if guard else 3.0,
+                             1.0, np.zeros(1), np.zeros(1), np.zeros(0), 1, 0)
+
+    out = runaway.guarded(solve_once, runaway.Guard(), 100, 600.0)
+    assert calls[0] == {} and calls[1] == {**runaway.ROBUST, "max_iter": 76,
+                                           "max_wall_time": 550.0}
+    assert (out.iterations, out.solve_seconds) == (31, 53.0)
+    assert out.restarts[0]["stopped_at"] == 23
+    calls.clear()
+    runaway.guarded(solve_once, runaway.Guard(), 100)  # no time budget set: none given
+    assert "max_wall_time" not in calls[1]
 
 
 def test_the_guard_stands_aside_when_the_spec_chooses_the_linear_algebra():
@@ -55,11 +120,13 @@ def test_a_runaway_is_solved_again_with_the_robust_options(backend, monkeypatch)
     assert want["status"] == "optimal" and want["restarts"] == []
     # every iteration counts as a large regularisation: the guard trips at iteration 2
     monkeypatch.setattr(runaway, "REGULARISATION", 0.0)
-    monkeypatch.setattr(runaway, "RUN", 3)
+    monkeypatch.setattr(runaway, "RISES", 3)
     s = _problem(backend).solve({"print_level": 0}).summary
     assert s["status"] == "optimal", s["return_status"]
     (r,) = s["restarts"]
-    assert r["stopped_at"] == 2 and r["options"] == runaway.ROBUST
+    # iterations 0, 1, ... count unless the regularisation fell: at least 3 of them
+    assert r["stopped_at"] >= 2 and r["iterations"] == r["stopped_at"]
+    assert r["options"] == runaway.ROBUST
     assert r["why"] == "runaway Hessian regularisation"
     # the second solve is the robust one from the same start: its iterates are the direct
     # solve's, and the answer counts both solves' iterations
@@ -70,7 +137,7 @@ def test_a_runaway_is_solved_again_with_the_robust_options(backend, monkeypatch)
 @pytest.mark.parametrize("backend", GUARDED)
 def test_no_guard_when_it_is_off(backend, monkeypatch):
     monkeypatch.setattr(runaway, "REGULARISATION", 0.0)
-    monkeypatch.setattr(runaway, "RUN", 3)
+    monkeypatch.setattr(runaway, "RISES", 3)
     s = _problem(backend, ['backend.runaway="off"']).solve({"print_level": 0}).summary
     assert s["status"] == "optimal" and s["restarts"] == []
 
@@ -78,10 +145,11 @@ def test_no_guard_when_it_is_off(backend, monkeypatch):
 @pytest.mark.parametrize("backend", GUARDED)
 def test_the_restart_keeps_within_max_iter(backend, monkeypatch):
     monkeypatch.setattr(runaway, "REGULARISATION", 0.0)
-    monkeypatch.setattr(runaway, "RUN", 3)
+    monkeypatch.setattr(runaway, "RISES", 3)
     s = _problem(backend).solve({"print_level": 0, "max_iter": 6}).summary
     assert s["status"] == "max_iterations" and s["iterations"] <= 6
-    assert s["restarts"][0]["iterations"] == 2
+    first = s["restarts"][0]
+    assert first["iterations"] == first["stopped_at"] < 6
 
 
 def test_the_guard_option_at_its_default_keeps_the_spec_hash():

@@ -286,7 +286,8 @@ class CasadiBackend(Backend):
         return runaway.guarded(
             lambda watch, extra: self._solve_ipopt({**options, **extra}, warm_start,
                                                    on_iteration, watch),
-            guard, opts.get("ipopt.max_iter", DEFAULT_IPOPT["max_iter"]))
+            guard, opts.get("ipopt.max_iter", DEFAULT_IPOPT["max_iter"]),
+            opts.get("ipopt.max_wall_time"))
 
     def _solve_ipopt(self, options, warm_start, on_iteration, guard):
         """One IPOPT solve through nlpsol, ``guard`` (:mod:`.runaway`) watching it."""

@@ -273,7 +273,8 @@ class PyomoBackend(Backend):
         return runaway.guarded(
             lambda watch, extra: self._solve_once({**dict(options or {}), **extra}, warm_start,
                                                   watch),
-            guard, opts.get("max_iter", DEFAULT_IPOPT["max_iter"]))
+            guard, opts.get("max_iter", DEFAULT_IPOPT["max_iter"]),
+            opts.get("max_wall_time"))
 
     def _solve_once(self, options, warm_start, guard):
         """One IPOPT solve, ``guard`` watching it (through cyipopt; the executable is not

@@ -12,13 +12,17 @@ and ``mu_strategy = "adaptive"`` (:data:`ROBUST`) the same solve converged in 14
 
 Those options are not the defaults, because on the problems that converge without them they
 move the optimum (the certified main job: CoT 3.777 against 3.636). So the guard watches
-instead. A solve whose regularisation is at least :data:`REGULARISATION` in :data:`RUN`
-consecutive iterations is stopped, then solved again from the same start with :data:`ROBUST`
-in the iterations left of ``max_iter``. Measured (2026-12-24) on the solves of the test suite
-(291 of them, optimal or infeasible, none stalled), the longest such run was 10, and 272 had
-none. On the main job's solves (guesses and refinement levels) the regularisation never
-exceeded 40. The runaways had one from the first iteration (shooting, 8 substeps) or from the
-22nd (Legendre collocation, 4 intervals a piece) to the end, hundreds of iterations long.
+instead (:class:`Guard`): within a run of iterations whose regularisation is at least
+:data:`REGULARISATION`, it counts those whose regularisation did not fall; :data:`RISES` of them
+stop the solve, which is then solved again from the same start with :data:`ROBUST` in what is
+left of ``max_iter`` (and of ``max_wall_time`` when the spec sets it). A falling value is IPOPT
+healing: after a spike it tries a third of the last value first, and when that suffices the
+need shrinks. Measured (2026-12-24) on the test suite's 291 solves, no run had more than 5
+counted iterations, while the longest run of large values was 19 (a spike to 2.5e8 healing over
+11 iterations, then hovering at 1e3 - 3e4), and single values reached 1.3e13, whose decay alone
+would take 21 iterations to fall below 1e3. The runaways count 10 at iteration 23 (shooting, 8
+substeps) and 62 (Legendre collocation, 4 intervals a piece), and go on for hundreds. On the
+main job's solves the regularisation never exceeded 40.
 
 The guard stands aside when the spec sets the linear solver, its pivot tolerance, the barrier
 strategy or a quasi-Newton Hessian itself (those are the user's choices, and the regularisation
@@ -38,27 +42,38 @@ from climbopt.nlp.result import BackendResult
 ROBUST: dict[str, Any] = {"mumps_pivtol": 0.01, "mu_strategy": "adaptive"}
 #: the Hessian regularisation (IPOPT's lg(rg) column, unlogged) that counts towards a runaway
 REGULARISATION = 1e3
-#: the consecutive iterations at or above :data:`REGULARISATION` that make a runaway
-RUN = 20
+#: the iterations of one run at or above :data:`REGULARISATION` whose regularisation did not fall
+#: that make a runaway
+RISES = 10
 #: IPOPT options whose presence says the user chose the linear algebra themselves
 USER_CHOICES = ("mumps_pivtol", "mu_strategy", "linear_solver", "hessian_approximation")
 
 
 class Guard:
-    """Counts the consecutive iterations at or above :data:`REGULARISATION`; called once per
-    IPOPT iteration, it returns True when the solve should stop."""
+    """Watches one solve's Hessian regularisation; called once per IPOPT iteration, it returns
+    True when the solve should stop.
+
+    A *run* is a stretch of consecutive iterations at or above :data:`REGULARISATION`. Within a
+    run, an iteration whose regularisation is lower than the one before is a healing step (IPOPT
+    tries a third of the last value first, and it sufficed): it neither counts nor ends the run.
+    Every other iteration of the run counts; :data:`RISES` of them stop the solve."""
 
     def __init__(self) -> None:
-        self.run = 0
-        self.longest = 0
+        self.rises = 0  # counted iterations of the current run
+        self.most = 0  # the most of any run
+        self.last = 0.0
         self.largest = 0.0
         self.stopped_at: int | None = None
 
     def __call__(self, iteration: int, regularisation: float) -> bool:
-        self.run = self.run + 1 if regularisation >= REGULARISATION else 0
+        if regularisation >= REGULARISATION:
+            self.rises += regularisation >= self.last
+        else:
+            self.rises = 0
+        self.last = regularisation
         self.largest = max(self.largest, regularisation)
-        self.longest = max(self.longest, self.run)
-        if self.run >= RUN and self.stopped_at is None:
+        self.most = max(self.most, self.rises)
+        if self.rises >= RISES and self.stopped_at is None:
             self.stopped_at = int(iteration)
         return self.stopped_at is not None
 
@@ -73,15 +88,20 @@ def guard_for(mode: str, ipopt_options: Mapping[str, Any]) -> Guard | None:
 
 
 def guarded(solve_once: Callable[[Guard | None, dict[str, Any]], BackendResult],
-            guard: Guard | None, max_iter: int) -> BackendResult:
+            guard: Guard | None, max_iter: int,
+            max_wall_time: float | None = None) -> BackendResult:
     """``solve_once(guard, extra)`` watched by ``guard``; a runaway is solved again with
-    ``extra`` = :data:`ROBUST` and the iterations left of ``max_iter``. The second result,
-    with both solves' iterations and seconds, is the answer."""
+    ``extra`` = :data:`ROBUST` and what is left of the budget: the iterations left of
+    ``max_iter`` and, when the spec sets IPOPT's ``max_wall_time``, the seconds left of it (so
+    a study's time budget bounds both solves together). The second result, with both solves'
+    iterations and seconds, is the answer."""
     first = solve_once(guard, {})
     if guard is None or guard.stopped_at is None:
         return first
-    left = max(int(max_iter) - first.iterations, 1)
-    second = solve_once(None, {**ROBUST, "max_iter": left})
+    extra: dict[str, Any] = {**ROBUST, "max_iter": max(int(max_iter) - first.iterations, 1)}
+    if max_wall_time is not None:
+        extra["max_wall_time"] = max(float(max_wall_time) - first.solve_seconds, 1.0)
+    second = solve_once(None, extra)
     record = {"why": "runaway Hessian regularisation", "stopped_at": guard.stopped_at,
               "iterations": first.iterations, "seconds": first.solve_seconds,
               "largest_regularisation": guard.largest,
