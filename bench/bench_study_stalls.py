@@ -7,8 +7,11 @@ plan_set``), at the certified defaults and the study's time budget, so with toda
 runaway guard (docs/backends.md, "The runaway guard"). ``--guard off`` solves them with
 ``backend.runaway = "off"``, as the study ran them.
 
-    .venv/bin/python bench/bench_study_stalls.py --out /tmp/stalls        # about an hour
-    .venv/bin/python bench/bench_study_stalls.py --out /tmp/stalls --only no_tail
+    .venv/bin/python bench/bench_study_stalls.py --out /tmp/stalls        # about 15 minutes
+    .venv/bin/python bench/bench_study_stalls.py --out /tmp/stalls --only nominal,torque2
+
+The first four points with their chains took 3.5 minutes on the 2-core machine (2026-12-24);
+the no-tail point runs to its 600 s budget (docs/reproduction.md has the figures).
 
 Prints a markdown table (the point, each solve of its chain: status, CoT, iterations, restarts,
 seconds). The points' folders (summary.json, solution files) go under ``--out``; nothing is

@@ -35,8 +35,9 @@ def print_summary(s: dict, folder: Path) -> None:
           f"(build {g('build_seconds', '{:.2f}')} s); {s.get('n_variables')} variables, "
           f"{s.get('n_constraints')} constraints; max violation {g('max_violation', '{:.1e}')}")
     for r in s.get("restarts") or []:
+        opts = ", ".join(f"{k} = {v}" for k, v in (r.get("options") or {}).items())
         print(f"restarted     after {r.get('iterations')} iterations ({r.get('why')}), again "
-              "with " + ", ".join(f"{k} = {v}" for k, v in (r.get("options") or {}).items()))
+              f"with {opts or 'the solver settings of the spec, unwatched'}")
     print(f"re-simulation body {g('resim_error_m', '{:.2e}')} m, angle "
           f"{g('resim_error_rad', '{:.2e}')} rad, joint rates {g('resim_error_rate', '{:.3g}')}"
           f" rad/s; impact {g('impact_error', '{:.1e}')}")

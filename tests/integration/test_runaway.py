@@ -87,11 +87,12 @@ def test_the_restart_gets_what_is_left_of_the_budget():
 
     def solve_once(guard, extra):
         calls.append(dict(extra))
-        for k, rg in enumerate(RUNAWAY if guard is not None else []):
+        first = not calls[:-1]
+        for k, rg in enumerate(RUNAWAY if first else []):
             if guard(k, rg):
                 break
-        n = 24 if guard is not None else 7
-        return BackendResult("optimal", "Solve_Succeeded", False, n, 50.0 if guard else 3.0,
+        n = 24 if first else 7
+        return BackendResult("optimal", "Solve_Succeeded", False, n, 50.0 if first else 3.0,
                              1.0, np.zeros(1), np.zeros(1), np.zeros(0), 1, 0)
 
     out = runaway.guarded(solve_once, runaway.Guard(), 100, 600.0)
@@ -104,6 +105,35 @@ def test_the_restart_gets_what_is_left_of_the_budget():
     assert "max_wall_time" not in calls[1]
 
 
+def test_a_robust_solve_that_runs_away_too_gives_way_to_ipopts_own():
+    """When the robust options do not cure it, the third solve is IPOPT's own, unwatched: its
+    verdict (here infeasible) is the answer, never lost to the guard."""
+    import numpy as np
+
+    from climbopt.nlp.result import BackendResult
+
+    calls = []
+
+    def solve_once(guard, extra):
+        calls.append((guard is not None, dict(extra)))
+        if guard is not None:
+            assert next(k for k, rg in enumerate(RUNAWAY) if guard(k, rg)) == 23
+            status, n = "max_iterations", 23
+        else:
+            status, n = "infeasible", 500
+        return BackendResult(status, "x", False, n, 10.0, 1.0, np.zeros(1), np.zeros(1),
+                             np.zeros(0), 1, 0)
+
+    out = runaway.guarded(solve_once, runaway.Guard(), 2000, 600.0)
+    assert [c[0] for c in calls] == [True, True, False]
+    assert calls[1][1] == {**runaway.ROBUST, "max_iter": 1977, "max_wall_time": 590.0}
+    assert calls[2][1] == {"max_iter": 1954, "max_wall_time": 580.0}  # the spec's own options
+    assert (out.status, out.iterations, out.solve_seconds) == ("infeasible", 546, 30.0)
+    assert [r["why"] for r in out.restarts] == ["runaway Hessian regularisation",
+                                                "the robust solve ran away too"]
+    assert out.restarts[1]["options"] == {} and out.restarts[1]["stopped_at"] == 23
+
+
 def test_the_guard_stands_aside_when_the_spec_chooses_the_linear_algebra():
     assert runaway.guard_for("off", {}) is None
     assert isinstance(runaway.guard_for("restart", {"tol": 1e-8}), runaway.Guard)
@@ -112,20 +142,36 @@ def test_the_guard_stands_aside_when_the_spec_chooses_the_linear_algebra():
         assert runaway.guard_for("restart", {f"ipopt.{key}": "x"}) is None, key
 
 
+def _force(monkeypatch, solves: int = 1) -> None:
+    """The first ``solves`` guards of a solve see a rising regularisation, whatever IPOPT's
+    is, so each trips at iteration RISES - 1; later guards see IPOPT's own."""
+    made: list[runaway.Guard] = []
+
+    class Forced(runaway.Guard):
+        def __init__(self) -> None:
+            super().__init__()
+            self.forced = len(made) < solves
+            made.append(self)
+
+        def __call__(self, iteration: int, regularisation: float) -> bool:
+            if self.forced:
+                regularisation = runaway.REGULARISATION * (1 + iteration)
+            return super().__call__(iteration, regularisation)
+
+    monkeypatch.setattr(runaway, "Guard", Forced)
+
+
 @pytest.mark.parametrize("backend", GUARDED)
 def test_a_runaway_is_solved_again_with_the_robust_options(backend, monkeypatch):
     direct = _problem(backend, [f"backend.options.{k}={v!r}".replace("'", '"')
                                 for k, v in runaway.ROBUST.items()])
     want = direct.solve({"print_level": 0}).summary
     assert want["status"] == "optimal" and want["restarts"] == []
-    # every iteration counts as a large regularisation: the guard trips at iteration 2
-    monkeypatch.setattr(runaway, "REGULARISATION", 0.0)
-    monkeypatch.setattr(runaway, "RISES", 3)
+    _force(monkeypatch)
     s = _problem(backend).solve({"print_level": 0}).summary
     assert s["status"] == "optimal", s["return_status"]
     (r,) = s["restarts"]
-    # iterations 0, 1, ... count unless the regularisation fell: at least 3 of them
-    assert r["stopped_at"] >= 2 and r["iterations"] == r["stopped_at"]
+    assert r["stopped_at"] == runaway.RISES - 1 and r["iterations"] == r["stopped_at"]
     assert r["options"] == runaway.ROBUST
     assert r["why"] == "runaway Hessian regularisation"
     # the second solve is the robust one from the same start: its iterates are the direct
@@ -135,21 +181,33 @@ def test_a_runaway_is_solved_again_with_the_robust_options(backend, monkeypatch)
 
 
 @pytest.mark.parametrize("backend", GUARDED)
+def test_when_the_robust_solve_runs_away_too_the_answer_is_ipopts_own(backend, monkeypatch):
+    want = _problem(backend, ['backend.runaway="off"']).solve({"print_level": 0}).summary
+    _force(monkeypatch, solves=2)
+    s = _problem(backend).solve({"print_level": 0}).summary
+    assert s["status"] == want["status"] == "optimal", s["return_status"]
+    first, second = s["restarts"]
+    assert second["why"] == "the robust solve ran away too" and second["options"] == {}
+    assert first["stopped_at"] == second["stopped_at"] == runaway.RISES - 1
+    assert s["iterations"] == first["iterations"] + second["iterations"] + want["iterations"]
+    assert s["cot"] == pytest.approx(want["cot"], rel=1e-9)
+
+
+@pytest.mark.parametrize("backend", GUARDED)
 def test_no_guard_when_it_is_off(backend, monkeypatch):
-    monkeypatch.setattr(runaway, "REGULARISATION", 0.0)
-    monkeypatch.setattr(runaway, "RISES", 3)
+    _force(monkeypatch, solves=3)
     s = _problem(backend, ['backend.runaway="off"']).solve({"print_level": 0}).summary
     assert s["status"] == "optimal" and s["restarts"] == []
 
 
 @pytest.mark.parametrize("backend", GUARDED)
 def test_the_restart_keeps_within_max_iter(backend, monkeypatch):
-    monkeypatch.setattr(runaway, "REGULARISATION", 0.0)
     monkeypatch.setattr(runaway, "RISES", 3)
+    _force(monkeypatch)
     s = _problem(backend).solve({"print_level": 0, "max_iter": 6}).summary
     assert s["status"] == "max_iterations" and s["iterations"] <= 6
     first = s["restarts"][0]
-    assert first["iterations"] == first["stopped_at"] < 6
+    assert first["iterations"] == first["stopped_at"] == 2
 
 
 def test_the_guard_option_at_its_default_keeps_the_spec_hash():

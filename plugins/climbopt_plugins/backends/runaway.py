@@ -15,7 +15,9 @@ move the optimum (the certified main job: CoT 3.777 against 3.636). So the guard
 instead (:class:`Guard`): within a run of iterations whose regularisation is at least
 :data:`REGULARISATION`, it counts those whose regularisation did not fall; :data:`RISES` of them
 stop the solve, which is then solved again from the same start with :data:`ROBUST` in what is
-left of ``max_iter`` (and of ``max_wall_time`` when the spec sets it). A falling value is IPOPT
+left of ``max_iter`` (and of ``max_wall_time`` when the spec sets it), watched again. Should that
+run away too, a third solve with the spec's own settings, unwatched, gives IPOPT's own answer
+(:func:`guarded`). A falling value is IPOPT
 healing: after a spike it tries a third of the last value first, and when that suffices the
 need shrinks. Measured (2026-12-24) on the test suite's 291 solves, no run had more than 5
 counted iterations, while the longest run of large values was 19 (a spike to 2.5e8 healing over
@@ -90,22 +92,41 @@ def guard_for(mode: str, ipopt_options: Mapping[str, Any]) -> Guard | None:
 def guarded(solve_once: Callable[[Guard | None, dict[str, Any]], BackendResult],
             guard: Guard | None, max_iter: int,
             max_wall_time: float | None = None) -> BackendResult:
-    """``solve_once(guard, extra)`` watched by ``guard``; a runaway is solved again with
-    ``extra`` = :data:`ROBUST` and what is left of the budget: the iterations left of
-    ``max_iter`` and, when the spec sets IPOPT's ``max_wall_time``, the seconds left of it (so
-    a study's time budget bounds both solves together). The second result, with both solves'
-    iterations and seconds, is the answer."""
+    """``solve_once(guard, extra)`` watched by ``guard``. A runaway is solved again from the
+    same start with ``extra`` = :data:`ROBUST`, watched by a fresh guard. If that solve runs
+    away too, the robust options do not help here: the problem is solved a third time with
+    IPOPT's own settings, unwatched, so the answer is the one IPOPT alone gives (a verdict is
+    never lost to the guard; measured on a study point whose robust solve ran into its time
+    budget where IPOPT alone proved it infeasible). Each later solve gets what is left of the
+    budget: the iterations left of ``max_iter`` and, when the spec sets IPOPT's
+    ``max_wall_time``, the seconds left of it (so a study's time budget bounds all of them
+    together). The last result, with every solve's iterations and seconds, is the answer."""
     first = solve_once(guard, {})
     if guard is None or guard.stopped_at is None:
         return first
-    extra: dict[str, Any] = {**ROBUST, "max_iter": max(int(max_iter) - first.iterations, 1)}
-    if max_wall_time is not None:
-        extra["max_wall_time"] = max(float(max_wall_time) - first.solve_seconds, 1.0)
-    second = solve_once(None, extra)
-    record = {"why": "runaway Hessian regularisation", "stopped_at": guard.stopped_at,
-              "iterations": first.iterations, "seconds": first.solve_seconds,
-              "largest_regularisation": guard.largest,
-              "options": dict(ROBUST)}
-    return replace(second, iterations=first.iterations + second.iterations,
-                   solve_seconds=first.solve_seconds + second.solve_seconds,
-                   restarts=[*first.restarts, record, *second.restarts])
+    done, records = [first], []
+
+    def left() -> dict[str, Any]:
+        out: dict[str, Any] = {"max_iter": max(int(max_iter) - sum(r.iterations for r in done),
+                                               1)}
+        if max_wall_time is not None:
+            out["max_wall_time"] = max(float(max_wall_time)
+                                       - sum(r.solve_seconds for r in done), 1.0)
+        return out
+
+    def record(why: str, g: Guard, options: dict[str, Any]) -> dict[str, Any]:
+        return {"why": why, "stopped_at": g.stopped_at, "iterations": done[-1].iterations,
+                "seconds": done[-1].solve_seconds, "largest_regularisation": g.largest,
+                "options": options}
+
+    records.append(record("runaway Hessian regularisation", guard, dict(ROBUST)))
+    again = Guard()
+    done.append(solve_once(again, {**ROBUST, **left()}))
+    if again.stopped_at is not None:
+        records.append(record("the robust solve ran away too", again, {}))
+        done.append(solve_once(None, left()))
+    last = done[-1]
+    return replace(last, iterations=sum(r.iterations for r in done),
+                   solve_seconds=sum(r.solve_seconds for r in done),
+                   restarts=[*(x for r in done[:-1] for x in r.restarts), *records,
+                             *last.restarts])
