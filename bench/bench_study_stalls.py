@@ -9,8 +9,15 @@ runaway guard (docs/backends.md, "The runaway guard"). ``--guard off`` solves th
 
     .venv/bin/python bench/bench_study_stalls.py --out /tmp/stalls        # about 15 minutes
     .venv/bin/python bench/bench_study_stalls.py --out /tmp/stalls --only nominal,torque2
+    .venv/bin/python bench/bench_study_stalls.py --out /tmp/p7 --only damping_5e-5 --alone \
+        [--guard off]
 
-The first four points with their chains took 3.5 minutes on the 2-core machine (2026-12-24);
+A point starts from the nearest optimal point before it in its chain, as in the study, or from
+its named guesses when there is none. ``damping_5e-5`` (not one of the five; ``--only`` it) is
+the point the guard cost its verdict in the re-run: its chain's sources are infeasible, so
+``--alone`` solves it as the study does.
+
+The first four points with their chains took 169 s on the 2-core machine (2026-12-24);
 the no-tail point runs to its 600 s budget (docs/reproduction.md has the figures).
 
 Prints a markdown table (the point, each solve of its chain: status, CoT, iterations, restarts,
@@ -33,6 +40,8 @@ STALLED = (
     ("damping_4e-4", "wall=contact_points + power_at=link", "damping", 4e-4),
     ("no_tail", "body_x=0.019", "no_tail", None),
 )
+#: a point the guard cost its verdict in the re-run (docs/reproduction.md); ``--only`` it
+EXTRA = (("damping_5e-5", "body_x=0.019", "damping", 5e-5),)
 
 
 def _find(points, source: str, r: float | None):
@@ -51,6 +60,17 @@ def _chain(points, p) -> list:
     return out[::-1]
 
 
+def _warm(points, p, done: dict, status: dict) -> str | None:
+    """The folder of the nearest optimal point before ``p`` in its chain, as the sweep executor
+    chooses it (climbopt.studies.sweep); None: the point starts from its named guesses."""
+    i = p.warm_from
+    while i is not None:
+        if status.get(i) == "optimal":
+            return str(done[i])
+        i = points[i].warm_from
+    return None
+
+
 def main() -> None:
     from dataclasses import replace
 
@@ -60,9 +80,16 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", required=True, help="folder for the points' runs")
-    ap.add_argument("--only", help="comma-separated names: " + ", ".join(s[0] for s in STALLED))
+    ap.add_argument("--only", help="comma-separated names: "
+                    + ", ".join(s[0] for s in STALLED + EXTRA))
+    ap.add_argument("--alone", action="store_true",
+                    help="solve each point alone from its named guesses, not its chain (what the "
+                         "study does when no point before it in its chain is optimal)")
     ap.add_argument("--guard", choices=("restart", "off"), default="restart")
     ap.add_argument("--study", default="runs/paper/study.toml")
+    ap.add_argument("--jobs", type=int, default=2,
+                    help="build the chains the study builds for this many workers (its run on "
+                         "docs/reproduction.md used --jobs 2)")
     args = ap.parse_args()
     study = load_study(args.study)
     study = replace(study, set=(*study.set, f'backend.runaway="{args.guard}"'))
@@ -70,21 +97,22 @@ def main() -> None:
     only = set(args.only.split(",")) if args.only else None
     print("| point | set | solve | status | CoT | iterations | restarted after | seconds |")
     print("|---|---|---|---|---|---|---|---|")
-    done: dict[tuple[str, int], Path] = {}
-    for name, set_name, source, r in STALLED:
-        if only and name not in only:
+    done: dict[str, dict[int, Path]] = {}
+    status: dict[str, dict[int, str]] = {}
+    for name, set_name, source, r in STALLED + EXTRA:
+        if (only and name not in only) or (not only and (name, set_name, source, r) in EXTRA):
             continue
-        plan = plan_set(study, study.get(set_name))
+        plan = plan_set(study, study.get(set_name), workers=args.jobs)
         target = _find(plan.points, source, r)
-        for p in _chain(plan.points, target):
-            key = (set_name, p.index)
-            if key in done:
+        folders, statuses = done.setdefault(set_name, {}), status.setdefault(set_name, {})
+        for p in [target] if args.alone else _chain(plan.points, target):
+            if p.index in folders:
                 continue
-            folder = out / f"{len(done):02d}_{name}_{p.index}"
-            warm = None if p.warm_from is None else str(done[(set_name, p.warm_from)])
+            folder = out / f"{sum(map(len, done.values())):02d}_{name}_{p.index}"
+            warm = None if args.alone else _warm(plan.points, p, folders, statuses)
             t0 = time.perf_counter()
             s = solve_point(p.spec, str(folder), warm)
-            done[key] = folder
+            folders[p.index], statuses[p.index] = folder, s["status"]
             cot = f"{s['cot']:.4g}" if s.get("cot") is not None else "-"
             after = ", ".join(str(x["iterations"]) for x in s.get("restarts") or []) or "-"
             what = "target" if p is target else "chain"

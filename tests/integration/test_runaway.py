@@ -217,3 +217,20 @@ def test_the_guard_option_at_its_default_keeps_the_spec_hash():
 
     assert spec('backend.runaway="restart"').hash() == spec().hash()
     assert spec('backend.runaway="off"').hash() != spec().hash()
+
+
+def test_the_console_names_each_restart(capsys):
+    from pathlib import Path
+
+    from climbopt.console import print_summary
+
+    s = {"status": "optimal", "restarts": [
+        {"why": "runaway Hessian regularisation", "iterations": 23, "options": runaway.ROBUST},
+        {"why": "the robust solve ran away too", "iterations": 40, "options": {}}]}
+    print_summary(s, Path("run"))
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("restarted")]
+    assert lines == [
+        "restarted     after 23 iterations (runaway Hessian regularisation), again with "
+        "mumps_pivtol = 0.01, mu_strategy = adaptive",
+        "restarted     after 40 iterations (the robust solve ran away too), again with the "
+        "solver settings of the spec, unwatched"]
