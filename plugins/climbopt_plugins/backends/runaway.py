@@ -95,12 +95,12 @@ def guarded(solve_once: Callable[[Guard | None, dict[str, Any]], BackendResult],
     """``solve_once(guard, extra)`` watched by ``guard``. A runaway is solved again from the
     same start with ``extra`` = :data:`ROBUST`, watched by a fresh guard. If that solve runs
     away too, the robust options do not help here: the problem is solved a third time with
-    IPOPT's own settings, unwatched, so the answer is the one IPOPT alone gives (a verdict is
-    never lost to the guard; measured on a study point whose robust solve ran into its time
-    budget where IPOPT alone proved it infeasible). Each later solve gets what is left of the
-    budget: the iterations left of ``max_iter`` and, when the spec sets IPOPT's
-    ``max_wall_time``, the seconds left of it (so a study's time budget bounds all of them
-    together). The last result, with every solve's iterations and seconds, is the answer."""
+    IPOPT's own settings, unwatched, so the answer is the one IPOPT alone gives. (A robust solve
+    that stalls in another way, its dual infeasibility growing at a small regularisation, is not
+    seen and keeps its result: docs/backends.md, "What it does not cover".) Each later solve
+    gets what is left of the budget: the iterations left of ``max_iter`` and, when the spec sets
+    IPOPT's ``max_wall_time``, the seconds left of it (so a study's time budget bounds all of
+    them together). The last result, with every solve's iterations and seconds, is the answer."""
     first = solve_once(guard, {})
     if guard is None or guard.stopped_at is None:
         return first
