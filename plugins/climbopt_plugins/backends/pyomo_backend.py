@@ -239,33 +239,17 @@ class PyomoBackend(Backend):
 
     @classmethod
     def unavailable(cls, options=None):
-        from climbopt_plugins.backends.pyomo_setup import cyipopt_problem, ensure_env
+        from climbopt_plugins.backends.pyomo_setup import ensure_env
 
         ensure_env()  # PYOMO_CONFIG_DIR before pyomo is imported, as a solve sets it
-        choice = getattr(options, "interface", "auto")
-        if choice in ("auto", "cyipopt"):
-            problem = cyipopt_problem()
-            if problem is None:
-                return None
-            if choice == "cyipopt":
-                return f"{problem}; {INSTALL}"
-        if shutil.which("ipopt"):
-            return None
-        return INSTALL
+        try:
+            _interface(getattr(options, "interface", "auto"))
+        except RuntimeError as exc:
+            return str(exc)
+        return None
 
     def _which(self):
-        from climbopt_plugins.backends.pyomo_setup import cyipopt_problem
-
-        choice = self.options.interface
-        if choice in ("auto", "cyipopt"):
-            problem = cyipopt_problem()
-            if problem is None:
-                return "cyipopt"
-            if choice == "cyipopt":
-                raise RuntimeError(f"{problem}; {INSTALL}")
-        if shutil.which("ipopt"):
-            return "ipopt"
-        raise RuntimeError(INSTALL)
+        return _interface(self.options.interface)
 
     def solve(self, options=None, warm_start=None):
         opts = self._ipopt_options(options)
@@ -391,6 +375,22 @@ class PyomoBackend(Backend):
             self.m.solutions.load_from(res)
         xs = np.array([float(v.value) if v.value is not None else np.nan for v in self._vars])
         return xs, rs, 0, float(pyo.value(self.m.obj))
+
+
+def _interface(choice: str) -> str:
+    """The IPOPT interface ``choice`` (``auto``, ``cyipopt``, ``executable``) gives here:
+    ``cyipopt`` or ``ipopt`` (the executable); a RuntimeError says why neither can run."""
+    from climbopt_plugins.backends.pyomo_setup import cyipopt_problem
+
+    if choice in ("auto", "cyipopt"):
+        problem = cyipopt_problem()
+        if problem is None:
+            return "cyipopt"
+        if choice == "cyipopt":
+            raise RuntimeError(f"{problem}; {INSTALL}")
+    if shutil.which("ipopt"):
+        return "ipopt"
+    raise RuntimeError(INSTALL)
 
 
 @hookimpl

@@ -128,5 +128,4 @@ def guarded(solve_once: Callable[[Guard | None, dict[str, Any]], BackendResult],
     last = done[-1]
     return replace(last, iterations=sum(r.iterations for r in done),
                    solve_seconds=sum(r.solve_seconds for r in done),
-                   restarts=[*(x for r in done[:-1] for x in r.restarts), *records,
-                             *last.restarts])
+                   restarts=records)
