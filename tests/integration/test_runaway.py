@@ -96,8 +96,9 @@ def test_the_restart_gets_what_is_left_of_the_budget():
                              1.0, np.zeros(1), np.zeros(1), np.zeros(0), 1, 0)
 
     out = runaway.guarded(solve_once, runaway.Guard(), 100, 600.0)
-    assert calls[0] == {} and calls[1] == {**runaway.ROBUST, "max_iter": 76,
-                                           "max_wall_time": 550.0}
+    # the robust solve gets half of what is left, the other half stays for IPOPT's own
+    assert calls[0] == {} and calls[1] == {**runaway.ROBUST, "max_iter": 38,
+                                           "max_wall_time": 275.0}
     assert (out.iterations, out.solve_seconds) == (31, 53.0)
     assert out.restarts[0]["stopped_at"] == 23
     calls.clear()
@@ -126,12 +127,64 @@ def test_a_robust_solve_that_runs_away_too_gives_way_to_ipopts_own():
 
     out = runaway.guarded(solve_once, runaway.Guard(), 2000, 600.0)
     assert [c[0] for c in calls] == [True, True, False]
-    assert calls[1][1] == {**runaway.ROBUST, "max_iter": 1977, "max_wall_time": 590.0}
+    assert calls[1][1] == {**runaway.ROBUST, "max_iter": 988, "max_wall_time": 295.0}
     assert calls[2][1] == {"max_iter": 1954, "max_wall_time": 580.0}  # the spec's own options
     assert (out.status, out.iterations, out.solve_seconds) == ("infeasible", 546, 30.0)
     assert [r["why"] for r in out.restarts] == ["runaway Hessian regularisation",
                                                 "the robust solve ran away too"]
     assert out.restarts[1]["options"] == {} and out.restarts[1]["stopped_at"] == 23
+
+
+def test_a_robust_solve_that_stalls_gives_way_to_ipopts_own():
+    """A robust solve that ends without a verdict in its half of the budget (it stalled with a
+    small regularisation, unseen by the guard) is followed by IPOPT's own solve, unwatched, in
+    the half left: its verdict is the answer."""
+    import numpy as np
+
+    from climbopt.nlp.result import BackendResult
+
+    calls = []
+
+    def solve_once(guard, extra):
+        calls.append((guard is not None, dict(extra)))
+        if len(calls) == 1:
+            assert next(k for k, rg in enumerate(RUNAWAY) if guard(k, rg)) == 23
+            status, n, sec = "failed", 23, 20.0
+        elif len(calls) == 2:
+            status, n, sec = "max_iterations", 120, 290.0  # its wall time ran out
+        else:
+            status, n, sec = "infeasible", 514, 100.0
+        return BackendResult(status, "x", False, n, sec, 1.0, np.zeros(1), np.zeros(1),
+                             np.zeros(0), 1, 0)
+
+    out = runaway.guarded(solve_once, runaway.Guard(), 2000, 600.0)
+    assert [c[0] for c in calls] == [True, True, False]
+    assert calls[1][1] == {**runaway.ROBUST, "max_iter": 988, "max_wall_time": 290.0}
+    assert calls[2][1] == {"max_iter": 1857, "max_wall_time": 290.0}
+    assert (out.status, out.iterations, out.solve_seconds) == ("infeasible", 657, 410.0)
+    assert [r["why"] for r in out.restarts] == [
+        "runaway Hessian regularisation",
+        "the robust solve ended max_iterations in its share of the budget"]
+    assert out.restarts[1]["stopped_at"] is None and out.restarts[1]["iterations"] == 120
+
+
+@pytest.mark.parametrize("status", ["optimal", "infeasible", "killed"])
+def test_a_robust_verdict_or_a_kill_is_final(status):
+    import numpy as np
+
+    from climbopt.nlp.result import BackendResult
+
+    calls = []
+
+    def solve_once(guard, extra):
+        calls.append(dict(extra))
+        if len(calls) == 1:
+            next(k for k, rg in enumerate(RUNAWAY) if guard(k, rg))
+        return BackendResult("failed" if len(calls) == 1 else status, "x", False, 10, 1.0,
+                             1.0, np.zeros(1), np.zeros(1), np.zeros(0), 1, 0)
+
+    out = runaway.guarded(solve_once, runaway.Guard(), 2000)
+    assert len(calls) == 2 and out.status == status and len(out.restarts) == 1
 
 
 def test_the_guard_stands_aside_when_the_spec_chooses_the_linear_algebra():
@@ -153,10 +206,10 @@ def _force(monkeypatch, solves: int = 1) -> None:
             self.forced = len(made) < solves
             made.append(self)
 
-        def __call__(self, iteration: int, regularisation: float) -> bool:
+        def __call__(self, iteration: int, regularisation: float, inf_du: float = 0.0) -> bool:
             if self.forced:
                 regularisation = runaway.REGULARISATION * (1 + iteration)
-            return super().__call__(iteration, regularisation)
+            return super().__call__(iteration, regularisation, inf_du)
 
     monkeypatch.setattr(runaway, "Guard", Forced)
 

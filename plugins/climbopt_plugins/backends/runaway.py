@@ -14,10 +14,10 @@ Those options are not the defaults, because on the problems that converge withou
 move the optimum (the certified main job: CoT 3.777 against 3.636). So the guard watches
 instead (:class:`Guard`): within a run of iterations whose regularisation is at least
 :data:`REGULARISATION`, it counts those whose regularisation did not fall; :data:`RISES` of them
-stop the solve, which is then solved again from the same start with :data:`ROBUST` in what is
-left of ``max_iter`` (and of ``max_wall_time`` when the spec sets it), watched again. Should that
-run away too, a third solve with the spec's own settings, unwatched, gives IPOPT's own answer
-(:func:`guarded`). A falling value is IPOPT
+stop the solve, which is then solved again from the same start with :data:`ROBUST` in half of
+what is left of ``max_iter`` (and of ``max_wall_time`` when the spec sets it), watched again.
+Should that run away too, or end without a verdict, a third solve with the spec's own settings,
+unwatched, in the rest, gives IPOPT's own answer (:func:`guarded`). A falling value is IPOPT
 healing: after a spike it tries a third of the last value first, and when that suffices the
 need shrinks. Measured (2026-12-24) on the test suite's 291 solves, no run had more than 5
 counted iterations, while the longest run of large values was 19 (a spike to 2.5e8 healing over
@@ -47,6 +47,11 @@ REGULARISATION = 1e3
 #: the iterations of one run at or above :data:`REGULARISATION` whose regularisation did not fall
 #: that make a runaway
 RISES = 10
+#: the share of what is left of the budget that the robust solve gets; the rest stays for
+#: IPOPT's own solve should the robust one end without a verdict
+ROBUST_SHARE = 0.5
+#: the statuses of a robust solve that are no answer, so IPOPT's own solve follows
+UNANSWERED = ("max_iterations", "failed")
 #: IPOPT options whose presence says the user chose the linear algebra themselves
 USER_CHOICES = ("mumps_pivtol", "mu_strategy", "linear_solver", "hessian_approximation")
 
@@ -67,7 +72,7 @@ class Guard:
         self.largest = 0.0
         self.stopped_at: int | None = None
 
-    def __call__(self, iteration: int, regularisation: float) -> bool:
+    def __call__(self, iteration: int, regularisation: float, inf_du: float = 0.0) -> bool:
         if regularisation >= REGULARISATION:
             self.rises += regularisation >= self.last
         else:
@@ -93,25 +98,30 @@ def guarded(solve_once: Callable[[Guard | None, dict[str, Any]], BackendResult],
             guard: Guard | None, max_iter: int,
             max_wall_time: float | None = None) -> BackendResult:
     """``solve_once(guard, extra)`` watched by ``guard``. A runaway is solved again from the
-    same start with ``extra`` = :data:`ROBUST`, watched by a fresh guard. If that solve runs
-    away too, the robust options do not help here: the problem is solved a third time with
-    IPOPT's own settings, unwatched, so the answer is the one IPOPT alone gives. (A robust solve
-    that stalls in another way, its dual infeasibility growing at a small regularisation, is not
-    seen and keeps its result: docs/backends.md, "What it does not cover".) Each later solve
-    gets what is left of the budget: the iterations left of ``max_iter`` and, when the spec sets
-    IPOPT's ``max_wall_time``, the seconds left of it (so a study's time budget bounds all of
-    them together). The last result, with every solve's iterations and seconds, is the answer."""
+    same start with ``extra`` = :data:`ROBUST`, watched by a fresh guard, in
+    :data:`ROBUST_SHARE` of what is left of the budget: of the iterations left of ``max_iter``
+    and, when the spec sets IPOPT's ``max_wall_time``, of the seconds left of it (so a study's
+    time budget bounds all the solves together). If that solve runs away too, or ends without a
+    verdict (:data:`UNANSWERED`: it stalled in another way, say with its dual infeasibility
+    growing at a small regularisation, which the guard does not see), the robust options did
+    not help here: the problem is solved a third time with IPOPT's own settings, unwatched, in
+    all that is left, so the answer is the one IPOPT alone gives when it gives one in that
+    budget. The last result, with every solve's iterations and seconds, is the answer."""
     first = solve_once(guard, {})
     if guard is None or guard.stopped_at is None:
         return first
     done, records = [first], []
 
-    def left() -> dict[str, Any]:
-        out: dict[str, Any] = {"max_iter": max(int(max_iter) - sum(r.iterations for r in done),
-                                               1)}
+    def budget() -> tuple[int, float]:  # iterations and seconds left (inf: no time budget)
+        return (int(max_iter) - sum(r.iterations for r in done),
+                float("inf") if max_wall_time is None
+                else float(max_wall_time) - sum(r.solve_seconds for r in done))
+
+    def left(share: float = 1.0) -> dict[str, Any]:
+        its, seconds = budget()
+        out: dict[str, Any] = {"max_iter": max(int(its * share), 1)}
         if max_wall_time is not None:
-            out["max_wall_time"] = max(float(max_wall_time)
-                                       - sum(r.solve_seconds for r in done), 1.0)
+            out["max_wall_time"] = max(seconds * share, 1.0)
         return out
 
     def record(why: str, g: Guard, options: dict[str, Any]) -> dict[str, Any]:
@@ -121,9 +131,13 @@ def guarded(solve_once: Callable[[Guard | None, dict[str, Any]], BackendResult],
 
     records.append(record("runaway Hessian regularisation", guard, dict(ROBUST)))
     again = Guard()
-    done.append(solve_once(again, {**ROBUST, **left()}))
-    if again.stopped_at is not None:
-        records.append(record("the robust solve ran away too", again, {}))
+    done.append(solve_once(again, {**ROBUST, **left(ROBUST_SHARE)}))
+    why = ("the robust solve ran away too" if again.stopped_at is not None
+           else f"the robust solve ended {done[-1].status} in its share of the budget"
+           if done[-1].status in UNANSWERED else None)
+    its, seconds = budget()
+    if why is not None and its >= 1 and seconds >= 1.0:
+        records.append(record(why, again, {}))
         done.append(solve_once(None, left()))
     last = done[-1]
     return replace(last, iterations=sum(r.iterations for r in done),
