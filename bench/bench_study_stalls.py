@@ -14,8 +14,9 @@ runaway guard (docs/backends.md, "The runaway guard"). ``--guard off`` solves th
 
 A point starts from the nearest optimal point before it in its chain, as in the study, or from
 its named guesses when there is none. ``damping_5e-5`` (not one of the five; ``--only`` it) is
-the point the guard cost its verdict in the re-run: its chain's sources are infeasible, so
-``--alone`` solves it as the study does.
+the point the guard cost its verdict in the re-run, until a robust solve without a verdict gave
+way to IPOPT's own settings (infeasible again: 712 iterations, 652 s; 243 s with ``--guard
+off``): its chain's sources are infeasible, so ``--alone`` solves it as the study does.
 
 The first four points with their chains took 169 s on the 2-core machine (2026-12-24);
 the no-tail point runs to its 600 s budget (docs/reproduction.md has the figures).
@@ -40,7 +41,7 @@ STALLED = (
     ("damping_4e-4", "wall=contact_points + power_at=link", "damping", 4e-4),
     ("no_tail", "body_x=0.019", "no_tail", None),
 )
-#: a point the guard cost its verdict in the re-run (docs/reproduction.md); ``--only`` it
+#: a point the guard once cost its verdict (docs/reproduction.md); ``--only`` it
 EXTRA = (("damping_5e-5", "body_x=0.019", "damping", 5e-5),)
 
 

@@ -206,10 +206,10 @@ def _force(monkeypatch, solves: int = 1) -> None:
             self.forced = len(made) < solves
             made.append(self)
 
-        def __call__(self, iteration: int, regularisation: float, inf_du: float = 0.0) -> bool:
+        def __call__(self, iteration: int, regularisation: float) -> bool:
             if self.forced:
                 regularisation = runaway.REGULARISATION * (1 + iteration)
-            return super().__call__(iteration, regularisation, inf_du)
+            return super().__call__(iteration, regularisation)
 
     monkeypatch.setattr(runaway, "Guard", Forced)
 

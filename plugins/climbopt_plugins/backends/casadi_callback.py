@@ -59,9 +59,7 @@ class IterationCallback(ca.Callback):
             except Exception:  # noqa: BLE001 - progress must never end a solve
                 pass
         if self.guard is not None and self.solver is not None:
-            its = self.solver.stats().get("iterations", {})
-            rg = its.get("regularization_size") or [0.0]
-            du = its.get("inf_du") or [0.0]
-            if self.guard(k, float(rg[-1]), float(du[-1])):
+            rg = self.solver.stats().get("iterations", {}).get("regularization_size") or [0.0]
+            if self.guard(k, float(rg[-1])):
                 return [1]  # nlpsol: a non-zero return stops IPOPT (User_Requested_Stop)
         return [0]

@@ -100,8 +100,7 @@ def _progress(fn, t0: float, count: dict[str, int], guard=None):
     def callback(nlp, problem, alg_mod, iter_count, obj_value, inf_pr, inf_du, mu, d_norm,
                  regularization_size, alpha_du, alpha_pr, ls_trials):  # all 13, no *args
         count["iter"] = int(iter_count)
-        if guard is not None and guard(int(iter_count), float(regularization_size),
-                                       float(inf_du)):
+        if guard is not None and guard(int(iter_count), float(regularization_size)):
             return False
         if fn is None:
             return True

@@ -72,7 +72,7 @@ class Guard:
         self.largest = 0.0
         self.stopped_at: int | None = None
 
-    def __call__(self, iteration: int, regularisation: float, inf_du: float = 0.0) -> bool:
+    def __call__(self, iteration: int, regularisation: float) -> bool:
         if regularisation >= REGULARISATION:
             self.rises += regularisation >= self.last
         else:
