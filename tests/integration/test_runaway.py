@@ -45,6 +45,14 @@ RUNAWAY = [0, 1e+06, 3.33e+05, 1.11e+05, 2.96e+05, 9.88e+04, 3.29e+04, 8.78e+04,
            1.77e+08, 5.91e+07, 1.97e+07, 6.57e+06, 2.19e+06, 7.3e+05, 3.32e+08, 1.11e+08,
            3.69e+07, 1.23e+07, 4.1e+06, 1.37e+06, 6.22e+08, 2.07e+08]
 
+#: the runaway at 16 substeps (the same climb, cold; its first 37 iterations, recorded
+#: 2026-12-24): values of 1e11 - 3e14, with single iterations of no regularisation at all
+#: between them around IPOPT's restoration phases. IPOPT alone was still at it after 25 minutes.
+SIXTEEN = [0.0, 0.0, 0.0, 3.64e13, 9.71e13, 2.59e14, 8.63e13, 0.0, 8.63e13, 2.3e14, 7.67e13, 0.0,
+           7.67e13, 0.0, 2.27e13, 7.58e12, 2.02e13, 6.73e12, 0.0, 6.73e12, 0.0, 5.99e12, 2e12,
+           5.32e12, 0.0, 5.32e12, 1.77e12, 5.91e11, 0.0, 5.91e11, 1.58e12, 4.2e12, 0.0, 4.2e12,
+           0.0, 4.67e11, 1.56e11]
+
 
 def _trips(values) -> int | None:
     g = runaway.Guard()
@@ -70,6 +78,16 @@ def test_a_regularisation_that_heals_is_not_a_runaway():
     decay = [0.0] + [spike / 3 ** k for k in range(30)] + [0.0]
     assert sum(v >= runaway.REGULARISATION for v in decay) > 20
     assert _trips(decay) is None
+
+
+def test_an_iteration_without_regularisation_does_not_end_a_run():
+    """At 16 substeps the runaway's large values are broken by single iterations that need no
+    regularisation at all; taken as the end of a run they kept the guard from ever acting."""
+    assert _trips(SIXTEEN) == 25
+    g = runaway.Guard()
+    for k, rg in enumerate([0.0, 0.0, 5.0, 0.0, 0.0]):  # outside a run a zero is just small
+        assert not g(k, rg)
+    assert g.rises == 0
 
 
 def test_the_recorded_runaway_trips_the_guard():

@@ -13,7 +13,8 @@ and ``mu_strategy = "adaptive"`` (:data:`ROBUST`) the same solve converged in 14
 Those options are not the defaults, because on the problems that converge without them they
 move the optimum (the certified main job: CoT 3.777 against 3.636). So the guard watches
 instead (:class:`Guard`): within a run of iterations whose regularisation is at least
-:data:`REGULARISATION`, it counts those whose regularisation did not fall; :data:`RISES` of them
+:data:`REGULARISATION` (an iteration with none at all inside it is a gap, passed over), it
+counts those whose regularisation did not fall; :data:`RISES` of them
 stop the solve, which is then solved again from the same start with :data:`ROBUST` in half of
 what is left of ``max_iter`` (and of ``max_wall_time`` when the spec sets it), watched again.
 Should that run away too, or end without a verdict, a third solve with the spec's own settings,
@@ -22,9 +23,10 @@ healing: after a spike it tries a third of the last value first, and when that s
 need shrinks. Measured (2026-12-24) on the test suite's 291 solves, no run had more than 5
 counted iterations, while the longest run of large values was 19 (a spike to 2.5e8 healing over
 11 iterations, then hovering at 1e3 - 3e4), and single values reached 1.3e13, whose decay alone
-would take 21 iterations to fall below 1e3. The runaways count 10 at iteration 23 (shooting, 8
-substeps) and 62 (Legendre collocation, 4 intervals a piece), and go on for hundreds. On the
-main job's solves the regularisation never exceeded 40.
+would take 21 iterations to fall below 1e3; with the gaps passed over, the 206 solves of the
+suite's own process (traced again) still count 5 at most. The runaways count 10 at iteration
+23 (shooting, 8 substeps), 25 (16 substeps) and 42 (Legendre collocation, 4 intervals a piece),
+and go on for hundreds. On the main job's solves the regularisation never exceeded 40.
 
 The guard stands aside when the spec sets the linear solver, its pivot tolerance, the barrier
 strategy or a quasi-Newton Hessian itself (those are the user's choices, and the regularisation
@@ -63,7 +65,10 @@ class Guard:
     A *run* is a stretch of consecutive iterations at or above :data:`REGULARISATION`. Within a
     run, an iteration whose regularisation is lower than the one before is a healing step (IPOPT
     tries a third of the last value first, and it sufficed): it neither counts nor ends the run.
-    Every other iteration of the run counts; :data:`RISES` of them stop the solve."""
+    An iteration with no regularisation at all (IPOPT prints ``-``; at 16 substeps they come
+    singly between values of 1e12 - 1e14, around its restoration phases) is a gap: it is passed
+    over, so it neither counts nor ends the run. Every other iteration of the run counts;
+    :data:`RISES` of them stop the solve."""
 
     def __init__(self) -> None:
         self.rises = 0  # counted iterations of the current run
@@ -73,6 +78,8 @@ class Guard:
         self.stopped_at: int | None = None
 
     def __call__(self, iteration: int, regularisation: float) -> bool:
+        if regularisation == 0.0 and self.rises and self.stopped_at is None:
+            return False  # no regularisation at all inside a run: a gap, not a healing
         if regularisation >= REGULARISATION:
             self.rises += regularisation >= self.last
         else:
