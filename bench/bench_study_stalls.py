@@ -61,23 +61,13 @@ def _chain(points, p) -> list:
     return out[::-1]
 
 
-def _warm(points, p, done: dict, status: dict) -> str | None:
-    """The folder of the nearest optimal point before ``p`` in its chain, as the sweep executor
-    chooses it (climbopt.studies.sweep); None: the point starts from its named guesses."""
-    i = p.warm_from
-    while i is not None:
-        if status.get(i) == "optimal":
-            return str(done[i])
-        i = points[i].warm_from
-    return None
-
-
 def main() -> None:
     from dataclasses import replace
 
     from climbopt.studies.reproduce import plan_set
     from climbopt.studies.study import load_study
     from climbopt.studies.sweep import solve_point
+    from climbopt.studies.sweep_plan import warm_source
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", required=True, help="folder for the points' runs")
@@ -110,7 +100,8 @@ def main() -> None:
             if p.index in folders:
                 continue
             folder = out / f"{sum(map(len, done.values())):02d}_{name}_{p.index}"
-            warm = None if args.alone else _warm(plan.points, p, folders, statuses)
+            warm = None if args.alone else warm_source(
+                p, {q.index: q for q in plan.points}, statuses.get, folders)
             t0 = time.perf_counter()
             s = solve_point(p.spec, str(folder), warm)
             folders[p.index], statuses[p.index] = folder, s["status"]

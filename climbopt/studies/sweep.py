@@ -23,7 +23,7 @@ from climbopt.problem.spec import TIME_BUDGET
 from climbopt.runs.files import atomic, write_json
 from climbopt.runs.solution import _jsonable, solution_figure
 from climbopt.studies.executor import RenewingPool, is_worker_death, quarantine_pool
-from climbopt.studies.sweep_plan import SweepPlan, SweepPoint
+from climbopt.studies.sweep_plan import SweepPlan, SweepPoint, warm_source
 
 COLUMNS = ("index", "chain", "warm_from", "status", "success", "certified", "cot", "objective",
            "iterations",
@@ -186,13 +186,8 @@ def _run_sweep(plan, out, jobs, track, executor, resume, point_fn, parent_run_id
     progress = _Progress(len(plan.points))
     running: dict[Any, SweepPoint] = {}
 
-    def warm_source(p: SweepPoint) -> str | None:
-        i = p.warm_from
-        while i is not None:
-            if summaries.get(i, {}).get("status") == "optimal":
-                return str(folders[i])
-            i = by_index[i].warm_from
-        return None
+    def warm(p: SweepPoint) -> str | None:
+        return warm_source(p, by_index, lambda i: summaries.get(i, {}).get("status"), folders)
 
     generation: dict[Any, int] = {}
     suspects: list[SweepPoint] = []  # in flight when a worker died: re-run one at a time, alone
@@ -205,7 +200,7 @@ def _run_sweep(plan, out, jobs, track, executor, resume, point_fn, parent_run_id
             resumed.add(p.index)
             return
         _set_aside(folders[p.index])
-        fut, gen = pool.submit(point_fn, p.spec, str(folders[p.index]), warm_source(p))
+        fut, gen = pool.submit(point_fn, p.spec, str(folders[p.index]), warm(p))
         running[fut] = p
         generation[fut] = gen
 
@@ -218,8 +213,7 @@ def _run_sweep(plan, out, jobs, track, executor, resume, point_fn, parent_run_id
         if quarantine["pool"] is None:
             quarantine["pool"] = quarantine_pool()
         _set_aside(folders[p.index])
-        fut = quarantine["pool"].submit(point_fn, p.spec, str(folders[p.index]),
-                                        warm_source(p))
+        fut = quarantine["pool"].submit(point_fn, p.spec, str(folders[p.index]), warm(p))
         running[fut] = p
         generation[fut] = -1
         quarantine["busy"] = True

@@ -154,6 +154,18 @@ def plan(data: dict[str, Any], overrides=(), workers: int = 1) -> SweepPlan:
     return SweepPlan(axes, mode, cont, metric, _chain(points, names, mode, cont, chains))
 
 
+def warm_source(p: SweepPoint, by_index, status, folders) -> str | None:
+    """The folder of the nearest point before ``p`` in its continuation chain whose ``status(i)``
+    is optimal (``by_index``: the plan's points by index; ``folders``: their folders), or None,
+    so that ``p`` starts from its named guesses."""
+    i = p.warm_from
+    while i is not None:
+        if status(i) == "optimal":
+            return str(folders[i])
+        i = by_index[i].warm_from
+    return None
+
+
 def _literal(v: Any) -> str:
     if isinstance(v, str):
         return '"' + v.replace('"', '\\"') + '"'

@@ -30,6 +30,16 @@ def _problem(backend: str, extra=()) -> Problem:
     return Problem(validate(apply_overrides(data, [*SMALL, *extra])))
 
 
+def _result(status: str, iterations: int, seconds: float, message: str = "x"):
+    """A backend's result with only what :func:`runaway.guarded` reads filled in."""
+    import numpy as np
+
+    from climbopt.nlp.result import BackendResult
+
+    return BackendResult(status, message, False, iterations, seconds, 1.0, np.zeros(1),
+                         np.zeros(1), np.zeros(0), 1, 0)
+
+
 #: IPOPT's regularisation in a solve of the test suite that converged (iterations 123-167 of
 #: 190, recorded 2026-12-24): a spike to 2.5e8, then the need shrinks by IPOPT's factor 1/3 and
 #: hovers at 1e3 - 3e4 before it falls away. 19 iterations in a row are at 1e3 or more.
@@ -47,7 +57,8 @@ RUNAWAY = [0, 1e+06, 3.33e+05, 1.11e+05, 2.96e+05, 9.88e+04, 3.29e+04, 8.78e+04,
 
 #: the runaway at 16 substeps (the same climb, cold; its first 37 iterations, recorded
 #: 2026-12-24): values of 1e11 - 3e14, with single iterations of no regularisation at all
-#: between them around IPOPT's restoration phases. IPOPT alone was still at it after 25 minutes.
+#: between them around IPOPT's restoration phases. Under the earlier rule, which never
+#: stopped it, the bench had printed nothing after 25 minutes.
 SIXTEEN = [0.0, 0.0, 0.0, 3.64e13, 9.71e13, 2.59e14, 8.63e13, 0.0, 8.63e13, 2.3e14, 7.67e13, 0.0,
            7.67e13, 0.0, 2.27e13, 7.58e12, 2.02e13, 6.73e12, 0.0, 6.73e12, 0.0, 5.99e12, 2e12,
            5.32e12, 0.0, 5.32e12, 1.77e12, 5.91e11, 0.0, 5.91e11, 1.58e12, 4.2e12, 0.0, 4.2e12,
@@ -97,10 +108,6 @@ def test_the_recorded_runaway_trips_the_guard():
 def test_the_restart_gets_what_is_left_of_the_budget():
     """The second solve gets the iterations and the wall-clock seconds the first left, so a
     study's time budget (IPOPT's max_wall_time) bounds the two together."""
-    import numpy as np
-
-    from climbopt.nlp.result import BackendResult
-
     calls = []
 
     def solve_once(guard, extra):
@@ -110,8 +117,7 @@ def test_the_restart_gets_what_is_left_of_the_budget():
             if guard(k, rg):
                 break
         n = 24 if first else 7
-        return BackendResult("optimal", "Solve_Succeeded", False, n, 50.0 if first else 3.0,
-                             1.0, np.zeros(1), np.zeros(1), np.zeros(0), 1, 0)
+        return _result("optimal", n, 50.0 if first else 3.0, "Solve_Succeeded")
 
     out = runaway.guarded(solve_once, runaway.Guard(), 100, 600.0)
     # the robust solve gets half of what is left, the other half stays for IPOPT's own
@@ -127,10 +133,6 @@ def test_the_restart_gets_what_is_left_of_the_budget():
 def test_a_robust_solve_that_runs_away_too_gives_way_to_ipopts_own():
     """When the robust options do not cure it, the third solve is IPOPT's own, unwatched: its
     verdict (here infeasible) is the answer, never lost to the guard."""
-    import numpy as np
-
-    from climbopt.nlp.result import BackendResult
-
     calls = []
 
     def solve_once(guard, extra):
@@ -140,8 +142,7 @@ def test_a_robust_solve_that_runs_away_too_gives_way_to_ipopts_own():
             status, n = "max_iterations", 23
         else:
             status, n = "infeasible", 500
-        return BackendResult(status, "x", False, n, 10.0, 1.0, np.zeros(1), np.zeros(1),
-                             np.zeros(0), 1, 0)
+        return _result(status, n, 10.0)
 
     out = runaway.guarded(solve_once, runaway.Guard(), 2000, 600.0)
     assert [c[0] for c in calls] == [True, True, False]
@@ -157,10 +158,6 @@ def test_a_robust_solve_that_stalls_gives_way_to_ipopts_own():
     """A robust solve that ends without a verdict in its half of the budget (it stalled with a
     small regularisation, unseen by the guard) is followed by IPOPT's own solve, unwatched, in
     the half left: its verdict is the answer."""
-    import numpy as np
-
-    from climbopt.nlp.result import BackendResult
-
     calls = []
 
     def solve_once(guard, extra):
@@ -172,8 +169,7 @@ def test_a_robust_solve_that_stalls_gives_way_to_ipopts_own():
             status, n, sec = "max_iterations", 120, 290.0  # its wall time ran out
         else:
             status, n, sec = "infeasible", 514, 100.0
-        return BackendResult(status, "x", False, n, sec, 1.0, np.zeros(1), np.zeros(1),
-                             np.zeros(0), 1, 0)
+        return _result(status, n, sec)
 
     out = runaway.guarded(solve_once, runaway.Guard(), 2000, 600.0)
     assert [c[0] for c in calls] == [True, True, False]
@@ -188,21 +184,34 @@ def test_a_robust_solve_that_stalls_gives_way_to_ipopts_own():
 
 @pytest.mark.parametrize("status", ["optimal", "infeasible", "killed"])
 def test_a_robust_verdict_or_a_kill_is_final(status):
-    import numpy as np
-
-    from climbopt.nlp.result import BackendResult
-
     calls = []
 
     def solve_once(guard, extra):
         calls.append(dict(extra))
         if len(calls) == 1:
             next(k for k, rg in enumerate(RUNAWAY) if guard(k, rg))
-        return BackendResult("failed" if len(calls) == 1 else status, "x", False, 10, 1.0,
-                             1.0, np.zeros(1), np.zeros(1), np.zeros(0), 1, 0)
+        return _result("failed" if len(calls) == 1 else status, 10, 1.0)
 
     out = runaway.guarded(solve_once, runaway.Guard(), 2000)
     assert len(calls) == 2 and out.status == status and len(out.restarts) == 1
+
+
+def test_no_third_solve_when_the_budget_is_spent():
+    """A robust solve without a verdict that used up the rest of the time budget (IPOPT can
+    overrun its ``max_wall_time``) leaves nothing for IPOPT's own solve: its result stands."""
+    calls = []
+
+    def solve_once(guard, extra):
+        calls.append(dict(extra))
+        if len(calls) == 1:
+            next(k for k, rg in enumerate(RUNAWAY) if guard(k, rg))
+            return _result("failed", 23, 100.0)
+        return _result("max_iterations", 50, 500.0)
+
+    out = runaway.guarded(solve_once, runaway.Guard(), 2000, 600.0)
+    assert len(calls) == 2 and calls[1]["max_wall_time"] == 250.0
+    assert (out.status, out.iterations, out.solve_seconds) == ("max_iterations", 73, 600.0)
+    assert len(out.restarts) == 1
 
 
 def test_the_guard_stands_aside_when_the_spec_chooses_the_linear_algebra():
