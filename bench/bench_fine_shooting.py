@@ -11,9 +11,11 @@ instead.
     .venv/bin/python bench/bench_fine_shooting.py                  # over an hour (below)
     .venv/bin/python bench/bench_fine_shooting.py --substeps 2,8 --only tuned
     .venv/bin/python bench/bench_fine_shooting.py --transcription collocation --substeps 2,4
+    .venv/bin/python bench/bench_fine_shooting.py --backend pyomo --substeps 16 --only guarded
 
 The 16-substep solves without both options set from the start are the slow ones: 5 of their
-iterations took 178 s, and the guarded one had not ended after 20 minutes (docs/accuracy.md).
+iterations took 178 s, and the guarded one takes about 9 minutes, most of it in the 21
+iterations before the guard stops it (docs/accuracy.md).
 Prints a markdown table; nothing is written or tracked.
 """
 
@@ -42,8 +44,11 @@ def main() -> None:
     ap.add_argument("--only", choices=sorted(VARIANTS))
     ap.add_argument("--transcription", choices=("multiple_shooting", "collocation"),
                     default="multiple_shooting")
+    ap.add_argument("--backend", choices=("casadi", "pyomo"), default="casadi",
+                    help="the IPOPT backend (pyomo: through cyipopt; its solve s include the "
+                         "NL file)")
     args = ap.parse_args()
-    data = pair_data(read_toml("runs/nominal.toml"), args.transcription, "casadi")
+    data = pair_data(read_toml("runs/nominal.toml"), args.transcription, args.backend)
     field = "substeps" if args.transcription == "multiple_shooting" else "intervals"
     print(f"| IPOPT options | {field} | status | CoT | iterations | restarted after | solve s |")
     print("|---|---|---|---|---|---|---|")

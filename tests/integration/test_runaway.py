@@ -55,10 +55,12 @@ RUNAWAY = [0, 1e+06, 3.33e+05, 1.11e+05, 2.96e+05, 9.88e+04, 3.29e+04, 8.78e+04,
            1.77e+08, 5.91e+07, 1.97e+07, 6.57e+06, 2.19e+06, 7.3e+05, 3.32e+08, 1.11e+08,
            3.69e+07, 1.23e+07, 4.1e+06, 1.37e+06, 6.22e+08, 2.07e+08]
 
-#: the runaway at 16 substeps (the same climb, cold; its first 37 iterations, recorded
-#: 2026-12-24): values of 1e11 - 3e14, with single iterations of no regularisation at all
-#: between them around IPOPT's restoration phases. Under the earlier rule, which never
-#: stopped it, the bench had printed nothing after 25 minutes.
+#: the runaway at 16 substeps (the same climb, cold; IPOPT's first 37 calls of its callback,
+#: recorded 2026-12-24; 31 iterations, since IPOPT calls back once more, with the regularisation
+#: it held before, when a restoration phase hands back): values of 1e11 - 3e14, with single
+#: iterations of no regularisation at all between them around IPOPT's restoration phases.
+#: Under the earlier rule, which never stopped it, the bench had printed nothing after 25
+#: minutes.
 SIXTEEN = [0.0, 0.0, 0.0, 3.64e13, 9.71e13, 2.59e14, 8.63e13, 0.0, 8.63e13, 2.3e14, 7.67e13, 0.0,
            7.67e13, 0.0, 2.27e13, 7.58e12, 2.02e13, 6.73e12, 0.0, 6.73e12, 0.0, 5.99e12, 2e12,
            5.32e12, 0.0, 5.32e12, 1.77e12, 5.91e11, 0.0, 5.91e11, 1.58e12, 4.2e12, 0.0, 4.2e12,
@@ -314,3 +316,41 @@ def test_the_console_names_each_restart(capsys):
         "mumps_pivtol = 0.01, mu_strategy = adaptive",
         "restarted     after 40 iterations (the robust solve ran away too), again with the "
         "solver settings of the spec, unwatched"]
+
+
+class _StopsAtTheHandBack(runaway.Guard):
+    """The first guard stops the solve at its sixth call: on the NLP of the test below, the
+    call IPOPT makes when its restoration phase (forced at the start) hands back."""
+
+    made = 0
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.first, self.calls = _StopsAtTheHandBack.made == 0, 0
+        _StopsAtTheHandBack.made += 1
+
+    def __call__(self, iteration: int, regularisation: float) -> bool:
+        self.calls += 1
+        if self.first and self.calls == 6 and self.stopped_at is None:
+            self.stopped_at = int(iteration)
+        return self.stopped_at is not None
+
+
+@pytest.mark.parametrize("backend", GUARDED)
+def test_the_stop_is_numbered_as_ipopt_numbers_its_iterations(backend, monkeypatch):
+    """IPOPT calls back once per iteration and once more when a restoration phase hands its
+    iterate back, with the restoration's last number (cyipopt passes it; nlpsol does not, and
+    the casadi backend counted the calls). A stop there is at IPOPT's iteration: a study point
+    reported ``stopped_at`` 336 for a first solve of 327 iterations."""
+    monkeypatch.setattr(runaway, "Guard", _StopsAtTheHandBack)
+    _StopsAtTheHandBack.made = 0
+    b = registry().get("backend", backend)()
+    x = b.variable("x", 2, init=[0.5, 2.0])
+    b.constraint(x[0] * x[0] + x[1] * x[1] - 4.0)
+    b.constraint(x[0] * x[1] - 1.0)
+    b.minimize(x[0] * x[0] - x[1] * x[1])
+    res = b.solve({"print_level": 0, "start_with_resto": "yes"})
+    assert res.status == "optimal", res.return_status
+    (r,) = res.restarts
+    assert r["iterations"] == 4  # 0, then the restoration's 1r - 4r; the hand-back is 4 again
+    assert r["stopped_at"] == r["iterations"]

@@ -355,6 +355,10 @@ class CasadiBackend(Backend):
             sol = {"x": args["x0"], "lam_x": np.zeros(x.numel()), "lam_g": np.zeros(g.numel()),
                    "f": np.nan}
         seconds = time.perf_counter() - t0
+        if guard is not None and guard.stopped_at is not None and "iter_count" in stats:
+            # IPOPT's number for the stop: the callback counts its calls, one more than the
+            # iterations after each restoration phase (IPOPT calls back again at the hand-back)
+            guard.stopped_at = int(stats["iter_count"])
         xs = _np(sol["x"])
 
         def evaluate(exprs):

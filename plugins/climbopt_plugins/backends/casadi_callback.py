@@ -1,5 +1,6 @@
 """nlpsol's ``iteration_callback`` for the casadi backend: the progress line
-(``options[ON_ITERATION]``) and the runaway guard (:mod:`.runaway`), once per IPOPT iteration."""
+(``options[ON_ITERATION]``) and the runaway guard (:mod:`.runaway`), once per call of IPOPT's
+intermediate callback: once per iteration, and once more when a restoration phase hands back."""
 
 from __future__ import annotations
 
