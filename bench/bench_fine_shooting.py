@@ -14,8 +14,8 @@ instead.
     .venv/bin/python bench/bench_fine_shooting.py --backend pyomo --substeps 16 --only guarded
 
 The 16-substep solves without both options set from the start are the slow ones: 5 of their
-iterations took 178 s, and the guarded one takes about 9 minutes, most of it in the 21
-iterations before the guard stops it (docs/accuracy.md).
+iterations took 178 s, and the guarded one takes about 9 minutes through casadi (22 through
+pyomo), most of it in the iterations before the guard stops it (docs/accuracy.md).
 Prints a markdown table; nothing is written or tracked.
 """
 
