@@ -156,6 +156,12 @@ class AccuracySpec:
     #: an infeasible first level is solved once more with every segment at the next finer
     #: state resolution (a level of its own), so that "infeasible" is not a coarse-mesh verdict
     recheck: bool = True
+    #: where a certified run warm-started from another (``initial_guess.from``, every point of a
+    #: sweep's chain) begins: "default", the transcription's default state resolution, as a
+    #: cold run; "source", the source run's own (its refined segments, when both have the same
+    #: phases and transcription), so that its optimum and multipliers carry over whole and the
+    #: refinement starts where the source's ended (climbopt.runs.problem.start_resolution)
+    warm_resolution: Literal["default", "source"] = "default"
 
 
 @dataclass(frozen=True)
@@ -191,6 +197,8 @@ class Spec:
         if d["sweep"] is None:
             del d["sweep"]
         d.pop("design")  # absent without a design question: every earlier spec keeps its hash
+        if d["accuracy"]["warm_resolution"] == "default":  # the same: absent at its default
+            del d["accuracy"]["warm_resolution"]
         if self.design is not None:
             d["design"] = self.design.to_dict()
         return d

@@ -28,16 +28,19 @@ class Problem:
     """One spec's NLP on a fresh backend instance."""
 
     def __init__(self, spec: Spec,
-                 refine: Mapping[tuple[int, int], Mapping[str, Any]] | None = None):
+                 refine: Mapping[tuple[int, int] | str, Mapping[str, Any]] | None = None):
         """Build ``spec``'s NLP; ``refine`` overrides the state resolution of single segments,
-        keyed by (phase index, segment index), e.g. ``{(0, 3): {"intervals": 2}}``."""
+        keyed by (phase index, segment index), e.g. ``{(0, 3): {"intervals": 2}}``, or by
+        ``"phase/segment"`` as a summary's ``resolution["refined"]`` writes them
+        (``{"push/3": {"intervals": 2}}``)."""
         t0 = time.perf_counter()
         self.resolved = r = resolve(spec)
         self.spec, self.model = spec, r.model
         self.ocp = build_ocp(spec, self.model, r.phase_defs)
         self.transcription, self.objective = r.transcription, r.objective
         self.backend = r.backend_cls(spec.backend.options)
-        self.refine = {k: dict(v) for k, v in (refine or {}).items()}
+        index = {ph.name: i for i, ph in enumerate(self.ocp.phases)}
+        self.refine = {_segment_key(k, index): dict(v) for k, v in (refine or {}).items()}
         self.structure: StageStructure = self.transcription.transcribe(self.ocp, self.backend,
                                                                        self.refine)
         self.backend.minimize(self.objective.expression(
@@ -100,15 +103,34 @@ class Problem:
         (``resolution["refined"]``, as :meth:`resolution` writes it): the NLP a certified
         answer was solved on. ``self`` when nothing was refined."""
         refined = (resolution or {}).get("refined") or {}
-        if not refined:
-            return self
-        index = {ph.name: i for i, ph in enumerate(self.ocp.phases)}
-        refine = {}
-        for key, res in refined.items():
-            phase, _, seg = key.rpartition("/")
-            refine[(index[phase], int(seg))] = res
-        return Problem(self.spec, refine)
+        return Problem(self.spec, refined) if refined else self
 
     def active_report(self, tol: float = 1e-6) -> dict[str, Any]:
         """Which torque, power, force and wall limits are hit, per phase (from the last solve)."""
         return active_report(self.checked, tol)
+
+
+def _segment_key(key: tuple[int, int] | str, index: Mapping[str, int]) -> tuple[int, int]:
+    """(phase index, segment index) of a ``refine`` key: a pair as it is, ``"phase/segment"``
+    through the phases' names."""
+    if isinstance(key, str):
+        phase, _, seg = key.rpartition("/")
+        return index[phase], int(seg)
+    return key
+
+
+def start_resolution(spec: Spec, source: Solution | None) -> dict[str, Any] | None:
+    """The state resolution a certified run warm-started from ``source`` begins at. With
+    ``accuracy.warm_resolution = "source"``: the source's own (its refined segments,
+    ``resolution["refined"]``) when both runs have the same phase sequence with the same
+    torque pieces and the same transcription, as the points of a sweep's chain do. The
+    certification then starts where the neighbour's ended, and the warm start carries the NLP's
+    vectors and multipliers whole. ``None`` (the transcription's default) otherwise: the
+    default ``"default"``, an uncertified run (``accuracy.mesh = "paper"``), any other source."""
+    acc = spec.accuracy
+    if source is None or not acc.certify or acc.warm_resolution != "source":
+        return None
+    saved, own = source.summary.get("spec") or {}, spec.to_dict()
+    if any(saved.get(k) != own[k] for k in ("phases", "transcription")):
+        return None
+    return dict((source.summary.get("resolution") or {}).get("refined") or {}) or None

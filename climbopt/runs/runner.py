@@ -105,7 +105,7 @@ def run(spec: Spec, out: Path | None = None, track: bool = True,
 def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures, progress,
          run_name, sensitivity):
     from climbopt.runs import interrupt
-    from climbopt.runs.problem import Problem
+    from climbopt.runs.problem import Problem, start_resolution
 
     check = interrupt.check
     stage = "start"
@@ -139,12 +139,14 @@ def _run(spec, out, track, solver_options, warm_start, parent_run_id, figures, p
                 _tracking_failed(base, exc)
         check()
         begin("build")
-        problem = Problem(spec)
+        source = (Solution.load(spec.initial_guess.from_run) if warm_start is None
+                  and spec.initial_guess.from_run is not None else None)
+        problem = Problem(spec, start_resolution(spec, source))
         check()
-        if warm_start is None and spec.initial_guess.from_run is not None:
+        if source is not None:
             from climbopt.nlp.guess import warm_start_from
 
-            warm_start = warm_start_from(Solution.load(spec.initial_guess.from_run), problem)
+            warm_start = warm_start_from(source, problem)
         begin("solve")
         opts = {"output_file": folder / "ipopt.log", **(solver_options or {})}
         if progress is not None and problem.resolved.backend_cls.reports_progress:

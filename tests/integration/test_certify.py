@@ -9,6 +9,9 @@ import pytest
 
 from climbopt.problem.resolve import load_spec
 from climbopt.runs.certify import certify, check
+from climbopt.runs.problem import start_resolution
+from climbopt.runs.runner import run
+from climbopt.runs.solution import Solution
 from climbopt.runs.verify import resimulate
 
 NOMINAL = "runs/paper/nominal.toml"
@@ -220,3 +223,69 @@ def test_the_main_job_is_certified_out_of_the_wall():
     assert ver["force_excess_resim"] <= acc.force
     assert ver["resim_error_rate"] < 10 * acc.joint_rate
     assert ver["penetration_m"] <= acc.wall  # no declared shape in the wall along the motion
+
+
+# accuracy.warm_resolution = "source": a certified run warm-started from another (a sweep's
+# chain: initial_guess.from) begins at that run's state resolution, so the neighbour's optimum
+# and multipliers carry over whole and the certification starts where the neighbour's ended
+# (climbopt.runs.problem.start_resolution). The default begins at the transcription's.
+
+def _run_small(sets, folder):
+    sol, _ = run(load_spec(NOMINAL, SMALL + LOOSE + sets), out=folder, track=False,
+                 figures=False, sensitivity=False)
+    return sol
+
+
+@pytest.fixture(scope="module")
+def source_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("warm") / "source"
+    sol = _run_small([], folder)
+    assert sol.summary["certified"] is True and sol.summary["resolution"]["refined"]
+    return folder, Solution.load(folder)
+
+
+def test_the_next_point_starts_at_its_neighbours_resolution(source_run, tmp_path):
+    folder, src = source_run
+    sol = _run_small(["task.jump_height=0.041", f"initial_guess.from={folder}",
+                "accuracy.warm_resolution=source"], tmp_path / "next")
+    s = sol.summary
+    refined = src.summary["resolution"]["refined"]
+    assert s["refinement"][0]["refined_segments"] == len(refined)
+    assert set(refined) <= set(s["resolution"]["refined"])
+    assert s["status"] == "optimal" and s["certified"] is True
+
+
+def test_by_default_the_next_point_starts_at_the_default_resolution(source_run, tmp_path):
+    folder, _ = source_run
+    sol = _run_small(["task.jump_height=0.041", f"initial_guess.from={folder}"], tmp_path / "next")
+    assert sol.summary["refinement"][0]["refined_segments"] == 0
+
+
+def test_only_a_certified_run_of_the_same_mesh_starts_there(source_run):
+    _, src = source_run
+    spec = load_spec(NOMINAL, SMALL + LOOSE + ["accuracy.warm_resolution=source"])
+    assert start_resolution(spec, src) == src.summary["resolution"]["refined"]
+    assert start_resolution(load_spec(NOMINAL, SMALL + LOOSE), src) is None  # the default
+    assert start_resolution(spec, None) is None
+    paper = load_spec(NOMINAL, SMALL + ["accuracy.mesh=paper", "accuracy.warm_resolution=source"])
+    assert not paper.accuracy.certify and start_resolution(paper, src) is None
+    source_ = ["accuracy.warm_resolution=source"]
+    other = load_spec(NOMINAL, SMALL + LOOSE + source_ + ["phases.segments=4"])
+    assert start_resolution(other, src) is None  # other torque pieces: another mesh
+    degree = load_spec(NOMINAL, SMALL + LOOSE + source_ + ["transcription.degree=2"])
+    assert start_resolution(degree, src) is None  # another transcription
+
+
+def test_the_default_keeps_every_earlier_specs_hash():
+    spec = load_spec(NOMINAL, SMALL)
+    assert "warm_resolution" not in spec.to_dict()["accuracy"]
+    other = load_spec(NOMINAL, SMALL + ["accuracy.warm_resolution=source"])
+    assert other.to_dict()["accuracy"]["warm_resolution"] == "source"
+    assert other.hash() != spec.hash()
+
+
+def test_an_unknown_start_is_refused_by_name():
+    from climbopt.errors import SpecError
+
+    with pytest.raises(SpecError, match="warm_resolution"):
+        load_spec(NOMINAL, SMALL + ["accuracy.warm_resolution=neighbour"])
